@@ -1,0 +1,245 @@
+// orient — the two-step extended Kalman filter of Farahan et al. (Sensors 2022), "Ekf21".
+//
+// The 21-element state of eq. (10), x = [η, ω, x_g, a, x_a, m, x_m], is kept as the paper names it,
+// but (following eq. (21), (23), (25), which define ω, a and m from the current sample and the bias
+// estimates) only η and the three biases carry an independent uncertainty. Two more error states
+// hold the earth field of eq. (7), m_n = (0, m_N, m_U) (ENU), which the initial window cannot tell
+// apart from x_m: the filter propagates a 14×14 covariance over [η, x_g, x_a, x_m, m_N, m_U] and
+// derives the 21×21 covariance of the paper's state from it (covariance21()). docs/ekf21.md gives every equation as implemented, tied to the paper.
+//
+// Frames: the filter runs in ENU internally (x east, y north, z up; g_n = (0, 0, -g)); with
+// Params::frame = Frame::NED the orientation getters return sensor-to-NED instead. All vectors
+// named *_body are in the sensor frame.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <limits>
+#include <span>
+
+#include "orient/rotation.hpp"
+
+namespace orient {
+
+/// Per-sample diagnostic flags (bit mask), also written as the CLI's `flags` column.
+enum Flag : std::uint32_t {
+  kFlagInitialising = 1u << 0,   ///< no stationary initialisation yet (provisional estimate)
+  kFlagStill = 1u << 1,          ///< rest detected: zero-rate update applied
+  kFlagMagDisturbed = 1u << 2,   ///< magnetometer update skipped: field norm or dip off the reference
+  kFlagAccDisturbed = 1u << 3,   ///< external acceleration detected (acc update inflated or skipped)
+  kFlagRejected = 1u << 4,       ///< sample rejected (NaN/Inf, dt <= 0): state untouched
+  kFlagReinitialised = 1u << 5,  ///< filter re-initialised at this sample
+  kFlagGyrSaturated = 1u << 6,   ///< a gyroscope axis at its range: gyroscope trusted less
+  kFlagGap = 1u << 7,            ///< dt far above the nominal sample period (propagated with real dt)
+  kFlagNoMag = 1u << 8,          ///< no magnetometer measurement in this sample (6D)
+  kFlagAccSkipped = 1u << 9,     ///< accelerometer update skipped (zero/absurd norm)
+  kFlagMagInflated = 1u << 10,   ///< magnetometer innovation covariance inflated (second step)
+  kFlagAccInflated = 1u << 11,   ///< accelerometer innovation covariance inflated (second step)
+};
+
+/// Every tunable of Ekf21, in SI units (rad, s, m/s², µT). Densities are "per √Hz": a white noise
+/// of density N sampled with period T has per-sample variance N²/T, so the filter behaves the same at
+/// every sampling rate. Defaults: see docs/ekf21.md (and docs/accuracy.md for how they were chosen).
+struct Ekf21Params {
+  // --- gyroscope, eq. (4), (21), (22) ---
+  double gyr_noise = 0.005;          ///< rad/s/√Hz: gyroscope white noise (plus unmodelled scale errors)
+  double gyr_bias_rw = 2e-5;         ///< rad/s/√s: random-walk density of the bias, v_xg in eq. (22)
+  double gyr_bias_lambda = 0.0;      ///< 1/s: correlation factor λ_xg of eq. (4); 0 = pure random walk
+  double gyr_bias_sigma0 = 0.01;     ///< rad/s: initial std of the gyroscope bias (no still window)
+  double gyr_range = 0.0;            ///< rad/s: full-scale range; 0 = unknown (no saturation check)
+  double gyr_saturated_noise = 0.1;  ///< rad/s/√Hz: gyroscope noise used while an axis is at its range
+  // --- accelerometer, eq. (5), (23), (24) ---
+  double acc_noise = 0.05;        ///< m/s²/√Hz: white noise plus linear acceleration allowance
+  double acc_bias_rw = 1e-5;      ///< m/s²/√s: random-walk density of the bias, v_xa in eq. (24)
+  double acc_bias_lambda = 0.0;   ///< 1/s: correlation factor λ_xa of eq. (5)
+  double acc_bias_sigma0 = 0.05;  ///< m/s²: initial std of the accelerometer bias
+  double gravity = 9.81;          ///< m/s²: local gravity |g_n|
+  // --- magnetometer, eq. (6), (7), (25), (26) ---
+  double mag_noise = 0.3;        ///< µT/√Hz: white noise plus small disturbances
+  double mag_bias_rw = 0.01;     ///< µT/√s: random-walk density of x_m, v_xm in eq. (26)
+  double mag_bias_lambda = 0.0;  ///< 1/s: correlation factor λ_xm of eq. (6)
+  double mag_bias_sigma0 = 2.0;  ///< µT: initial std of x_m (hard iron left after calibration)
+  double gamma = 0.0;            ///< weakening factor Γ of eq. (6) (only Γ·|m_n| is observable)
+  double dip_deg = std::numeric_limits<double>::quiet_NaN();     ///< δ of eq. (7); NaN: estimate
+  double field_norm = std::numeric_limits<double>::quiet_NaN();  ///< µT, |m_n|; NaN: estimate
+  // --- the two-step update, §4 ---
+  bool covariance_inflation = true;  ///< second step on; false = one-step EKF (plain eq. (16)-(18))
+  double inflation_gate = 11.34;     ///< NIS above which S is inflated (χ²(3) 99 % quantile)
+  // --- additions beyond the paper (docs/ekf21.md says why) ---
+  bool mag_heading_only = true;      ///< magnetometer corrects heading (and x_m) only, never tilt
+  bool rest_detection = true;        ///< zero-rate updates while the sensor is still
+  double rest_gyr_threshold = 0.03;  ///< rad/s: |ω| below this for a sample to count as still
+  double rest_acc_threshold = 0.3;   ///< m/s²: |f - mean f| below this for a sample to count as still
+  double rest_time = 1.0;            ///< s: still this long before the zero-rate update starts
+  double rest_filter_tau = 0.1;      ///< s: time constant of the low-pass applied before the still tests
+  bool mag_rejection = true;         ///< skip the mag update when the field's norm or dip is off
+  double mag_norm_tolerance = 0.05;  ///< relative deviation of |m - x_m| from |m_n| accepted (or 3σ of x_m)
+  double mag_dip_tolerance_deg = 5.0;  ///< deviation of the dip from δ still accepted, degrees
+  double mag_ref_rw = 0.002;        ///< µT/√s: random walk of the earth field m_n (m_N, m_U states)
+  double mag_accept_time = 30.0;    ///< s: a field off its reference this long becomes the new reference
+  double mag_recovery_time = 1.0;      ///< s: after a disturbance, the field must be back this long
+  // --- initialisation, §3.8 ---
+  double init_window = 1.0;              ///< s: length of the still window used for initialisation
+  double init_max_wait = 10.0;           ///< s: give up waiting for a still window after this long
+  double init_tilt_sigma_deg = 10.0;     ///< initial std of roll/pitch when starting in motion
+  double init_heading_sigma_deg = 30.0;  ///< initial std of heading when starting in motion
+  double max_dt = 1.0;                   ///< s: a gap longer than this re-initialises the filter
+  Frame frame = Frame::ENU;              ///< earth frame of the orientation output
+};
+
+/// Everything that changes while filtering; getState()/setState() round-trip it exactly.
+template <typename T>
+struct Ekf21State {
+  using MatP = Eigen::Matrix<T, 14, 14>;
+  Quat<T> q_earth_body = Quat<T>::Identity();  ///< linearisation point q̃ (ENU), eq. (20)/(27)
+  Vec3<T> bias_gyr = Vec3<T>::Zero();          ///< x_g, rad/s, body
+  Vec3<T> bias_acc = Vec3<T>::Zero();          ///< x_a, m/s², body
+  Vec3<T> bias_mag = Vec3<T>::Zero();          ///< x_m, µT, body
+  MatP P = MatP::Identity();                   ///< covariance of [η, x_g, x_a, x_m, m_N, m_U]
+  Vec3<T> rate_body = Vec3<T>::Zero();         ///< ω, eq. (21)
+  Vec3<T> lin_acc_body = Vec3<T>::Zero();      ///< a, eq. (23), gravity removed
+  Vec3<T> field_body = Vec3<T>::Zero();        ///< m, eq. (25)
+  Vec3<T> mag_ref_earth = Vec3<T>::Zero();     ///< m_n (ENU), eq. (7)
+  Vec3<T> last_gyr = Vec3<T>::Zero(), last_acc = Vec3<T>::Zero(), last_mag = Vec3<T>::Zero();
+  T last_dt = T(0);
+  T dt_mean = T(0);                  ///< running mean sample period (for gap detection)
+  T nis_acc = T(0), nis_mag = T(0);  ///< normalised innovation squared of the last updates
+  bool initialised = false;          ///< a first estimate exists
+  bool init_done = false;            ///< initialisation finished (still window found or wait expired)
+  bool mag_ref_fixed = false;        ///< m_n fixed (given, or estimated from the initial window)
+  bool q0_given = false;             ///< orientation was set explicitly
+  T q0_sigma = T(0.2);               ///< rad, initial std of an explicitly given orientation
+  // initial-window accumulation
+  T init_time = T(0);  ///< time since the first sample
+  T win_time = T(0);   ///< duration of the current still candidate window
+  Vec3<T> win_gyr = Vec3<T>::Zero(), win_acc = Vec3<T>::Zero(), win_mag = Vec3<T>::Zero();
+  Vec3<T> win_acc_first = Vec3<T>::Zero();
+  long win_n = 0, win_mag_n = 0;
+  T ref_norm_sum = T(0), ref_dip_sum = T(0);  ///< running sums for m_n when starting in motion
+  long ref_n = 0;
+  T mag_bad_time = T(0);       ///< s the field has been off its reference without interruption
+  T lp_mag_norm = T(0), lp_mag_dip = T(0);  ///< low-passed |m - x_m| and dip (1 s), for re-acceptance
+  T mag_ok_time = T(1e9);  ///< s since the field was last off its reference
+  // rest detection
+  T rest_time = T(0);
+  Vec3<T> rest_acc_ref = Vec3<T>::Zero();
+  Vec3<T> lp_gyr = Vec3<T>::Zero(), lp_acc = Vec3<T>::Zero();  ///< low-passed samples (still tests)
+  bool lp_started = false;
+  std::uint32_t flags = 0;    ///< flags of the last sample
+  std::uint64_t samples = 0;  ///< samples processed (including rejected)
+};
+
+/// Input of the batch call: N samples as contiguous row-major (N×3) arrays.
+template <typename T>
+struct Ekf21BatchInput {
+  std::span<const T> gyr_body;  ///< 3N values, rad/s
+  std::span<const T> acc_body;  ///< 3N values, m/s²
+  std::span<const T> mag_body;  ///< 3N values, µT; empty = 6D
+  std::span<const T> t;         ///< N timestamps, s; empty = constant dt
+  T dt = T(0);                  ///< s, used when t is empty
+};
+
+/// Output of the batch call; each span is either empty (not wanted) or sized for N rows.
+template <typename T>
+struct Ekf21BatchOutput {
+  std::span<T> quat;               ///< 4N, [w x y z] sensor-to-earth (Params::frame)
+  std::span<T> euler_deg;          ///< 3N, roll, pitch, yaw in degrees
+  std::span<T> rate_body;          ///< 3N, rad/s
+  std::span<T> lin_acc_body;       ///< 3N, m/s²
+  std::span<T> field_body;         ///< 3N, µT
+  std::span<T> bias_gyr;           ///< 3N, rad/s
+  std::span<T> bias_acc;           ///< 3N, m/s²
+  std::span<T> bias_mag;           ///< 3N, µT
+  std::span<std::uint32_t> flags;  ///< N
+};
+
+/// The paper's filter. T = double or float.
+template <typename T>
+class Ekf21 {
+ public:
+  using Vec3T = Vec3<T>;
+  using QuatT = Quat<T>;
+  using MatP = Eigen::Matrix<T, 14, 14>;
+  using Mat21 = Eigen::Matrix<T, 21, 21>;
+  using Vec21 = Eigen::Matrix<T, 21, 1>;
+
+  explicit Ekf21(const Ekf21Params& params = Ekf21Params());
+
+  /// 9D update with one sample; dt (s) is the time since the previous sample. Allocates nothing.
+  /// Returns the flags of this sample.
+  std::uint32_t update(const Vec3T& gyr_body, const Vec3T& acc_body, const Vec3T& mag_body, T dt);
+  /// 6D update (no magnetometer): heading is then only propagated.
+  std::uint32_t update(const Vec3T& gyr_body, const Vec3T& acc_body, T dt);
+  /// Batch update over N samples (see Ekf21BatchInput). Throws std::invalid_argument on size mismatch.
+  void updateBatch(const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<T>& out);
+
+  /// Start from this orientation (sensor-to-earth in Params::frame) instead of initialising it
+  /// from the measurements. Call before the first update (or after reset()).
+  void setInitialOrientation(const QuatT& q_earth_body, T sigma_rad = T(0.2));
+
+  // --- estimates ---
+  QuatT quaternion() const;                                ///< sensor-to-earth in Params::frame, w >= 0
+  Vec3T eulerRad() const;                                  ///< roll, pitch, yaw (ZYX) in Params::frame, rad
+  Mat3<T> rotationMatrix() const;                          ///< R such that v_earth = R v_body
+  const Vec3T& rate() const { return s_.rate_body; }       ///< ω, rad/s, body
+  const Vec3T& linAcc() const { return s_.lin_acc_body; }  ///< a, m/s², body, gravity removed
+  const Vec3T& field() const { return s_.field_body; }     ///< m, µT, body
+  const Vec3T& gyrBias() const { return s_.bias_gyr; }     ///< x_g, rad/s
+  const Vec3T& accBias() const { return s_.bias_acc; }     ///< x_a, m/s²
+  const Vec3T& magBias() const { return s_.bias_mag; }     ///< x_m, µT
+  const Vec3T& magRefEarth() const { return s_.mag_ref_earth; }  ///< m_n, µT, ENU
+  T dipDeg() const;                                              ///< δ in use, degrees
+  const MatP& covariance() const { return s_.P; }  ///< covariance of [η, x_g, x_a, x_m, m_N, m_U]
+  Vec21 state21() const;       ///< eq. (10): [η (=0 after relinearisation), ω, x_g, a, x_a, m, x_m]
+  Mat21 covariance21() const;  ///< covariance of state21(), derived from covariance()
+  std::uint32_t flags() const { return s_.flags; }
+  T nisAcc() const { return s_.nis_acc; }
+  T nisMag() const { return s_.nis_mag; }
+  bool initialised() const { return s_.initialised; }
+
+  const Ekf21State<T>& getState() const { return s_; }
+  void setState(const Ekf21State<T>& s) { s_ = s; }
+  void reset();
+  const Ekf21Params& params() const { return p_; }
+  /// Change parameters at run time (the state is kept).
+  void setParams(const Ekf21Params& p);
+
+  // --- model functions, public so that tests can check the Jacobians numerically ---
+  /// h_a: predicted specific force (body) = R^T (0, 0, g) + x_a   (eq. (5) with a = 0)
+  static Vec3T predictAcc(const QuatT& q_earth_body, const Vec3T& bias_acc, T gravity);
+  /// h_m: predicted field (body) = R^T m_n + x_m   (eq. (6))
+  static Vec3T predictMag(const QuatT& q_earth_body, const Vec3T& bias_mag, const Vec3T& mag_ref_earth);
+  /// ∂h/∂η (3×3) of a reference vector r_earth seen in the body frame: R̃^T [r×]
+  static Mat3<T> jacobianRefEta(const QuatT& q_earth_body, const Vec3T& r_earth);
+
+ private:
+  struct Coeffs {
+    T gyr_n2, gyr_sat_n2, gyr_rw2, acc_n2, acc_rw2, mag_n2, mag_rw2, ref_rw2, rest_n2;
+    T gravity, gamma_scale, gate, cos_tol_hi, mag_norm_tol, dip_tol, rest_gyr, rest_acc;
+  };
+  void setup();
+  void initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, bool still, const Vec3T& gyr_mean,
+                      T window_time);
+  void setMagRef(T norm, T dip_rad);
+  void timeUpdate(const Vec3T& gyr, T dt, bool saturated);
+  /// Generic measurement update with H = [H_eta, 0.., I (at bias block), 0..]; bias_block = 1,2,3
+  /// (x_g, x_a, x_m). Returns the NIS of the first step; sets *inflated when the second step acted.
+  /// H_ref (3×2, may be null) is the block on [m_N, m_U].
+  T measurementUpdate(const Vec3T& innovation, const Mat3<T>& H_eta, int bias_block,
+                      const Eigen::Matrix<T, 3, 2>* H_ref, T r_var, bool* inflated);
+  void applyCorrection(const Eigen::Matrix<T, 14, 1>& dx);
+  void accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag, T dt);
+  void computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag);
+  std::uint32_t step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt);
+
+  Ekf21Params p_;
+  Coeffs c_{};
+  Ekf21State<T> s_;
+};
+
+extern template class Ekf21<double>;
+extern template class Ekf21<float>;
+using Ekf21d = Ekf21<double>;
+using Ekf21f = Ekf21<float>;
+
+}  // namespace orient

@@ -1,0 +1,323 @@
+// orient — input/output layer: typed errors with exit codes, a streaming CSV IMU reader, a BROAD
+// (HDF5) trial reader and fast CSV / JSON-lines row writers.
+//
+// Units: everything returned by the readers is SI as used inside orient — time in s, angular rate in
+// rad/s, specific force in m/s², magnetic field in µT — all vectors in the sensor (body) frame.
+// Conversions from the units found in files are selected by CsvReadOptions and applied once per value.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <exception>
+#include <iosfwd>
+#include <memory>
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "orient/rotation.hpp"
+
+namespace orient {
+
+// ---- errors ---------------------------------------------------------------------------------------
+
+/// Process exit codes of the orient tools, by error class.
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitFailure = 1;  ///< anything not classified below
+inline constexpr int kExitUsage = 2;    ///< bad command line / option value (UsageError)
+inline constexpr int kExitData = 3;     ///< input readable but its content is wrong (DataError)
+inline constexpr int kExitIo = 4;       ///< file missing, unreadable or not writable (IoError)
+
+/// Common base of orient's typed exceptions; exit_code() tells the CLI which exit status to use.
+class Error : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+  /// Exit status for this error class (kExitUsage, kExitData, kExitIo).
+  [[nodiscard]] virtual int exit_code() const noexcept { return kExitFailure; }
+};
+
+/// Bad option value (unit name, column mapping, ...). Exit code 2.
+class UsageError : public Error {
+ public:
+  using Error::Error;
+  [[nodiscard]] int exit_code() const noexcept override { return kExitUsage; }
+};
+
+/// The input could be read but its content is not what was expected. Exit code 3.
+/// what() reads "FILE:LINE: column C (NAME): MESSAGE" (parts omitted when unknown).
+class DataError : public Error {
+ public:
+  /// @param file display name of the input; @param line 1-based line number (0 = not applicable);
+  /// @param column 1-based field index (0 = not applicable); @param column_name header name ("" if
+  /// unknown); @param message what was expected / found.
+  DataError(std::string file, std::size_t line, std::size_t column, std::string column_name,
+            std::string message);
+  /// Convenience for errors that concern a whole file (no line / column).
+  DataError(std::string file, std::string message);
+  [[nodiscard]] int exit_code() const noexcept override { return kExitData; }
+  [[nodiscard]] const std::string& file() const noexcept { return file_; }
+  [[nodiscard]] std::size_t line() const noexcept { return line_; }
+  [[nodiscard]] std::size_t column() const noexcept { return column_; }
+  [[nodiscard]] const std::string& column_name() const noexcept { return column_name_; }
+  /// The message without the location prefix.
+  [[nodiscard]] const std::string& message() const noexcept { return message_; }
+
+ private:
+  std::string file_;
+  std::size_t line_ = 0;
+  std::size_t column_ = 0;
+  std::string column_name_;
+  std::string message_;
+};
+
+/// A file is missing, is a directory, cannot be opened, read or written. Exit code 4.
+/// what() reads "FILE: MESSAGE".
+class IoError : public Error {
+ public:
+  IoError(std::string file, std::string message);
+  [[nodiscard]] int exit_code() const noexcept override { return kExitIo; }
+  [[nodiscard]] const std::string& file() const noexcept { return file_; }
+
+ private:
+  std::string file_;
+};
+
+/// Exit status for any exception: Error::exit_code() for orient errors, kExitFailure otherwise.
+[[nodiscard]] int exitCodeFor(const std::exception& e) noexcept;
+
+// ---- samples and units ------------------------------------------------------------------------------
+
+/// One IMU sample, SI units, sensor (body) frame.
+struct ImuSample {
+  double t = 0.0;                                ///< time stamp [s]
+  Vec3<double> gyr_body = Vec3<double>::Zero();  ///< angular rate [rad/s]
+  Vec3<double> acc_body = Vec3<double>::Zero();  ///< specific force [m/s²] (≈ +9.81 z when level)
+  Vec3<double> mag_body = Vec3<double>::Zero();  ///< magnetic field [µT]; meaningful iff has_mag
+  bool has_mag = false;                          ///< true when the source has magnetometer data
+};
+
+/// Angular-rate unit found in a file.
+enum class GyrUnit { RadPerSec, DegPerSec };
+/// Specific-force unit found in a file; G means standard gravity, 1 g = 9.80665 m/s².
+enum class AccUnit { MetrePerSec2, G };
+/// Magnetic-field unit found in a file: 1 gauss = 100 µT, 1 mG = 0.1 µT, 1 nT = 0.001 µT.
+enum class MagUnit { MicroTesla, NanoTesla, Gauss, MilliGauss };
+/// Time-stamp unit found in a file.
+enum class TimeUnit { Sec, MilliSec, MicroSec, NanoSec };
+
+/// Parse "rad/s" | "deg/s" (also "dps"). Throws UsageError listing the accepted names.
+[[nodiscard]] GyrUnit parseGyrUnit(std::string_view s);
+/// Parse "m/s2" (also "m/s^2", "mps2") | "g". Throws UsageError.
+[[nodiscard]] AccUnit parseAccUnit(std::string_view s);
+/// Parse "uT" (also "µT") | "nT" | "gauss" | "mG". Throws UsageError.
+[[nodiscard]] MagUnit parseMagUnit(std::string_view s);
+/// Parse "s" | "ms" | "us" | "ns". Throws UsageError.
+[[nodiscard]] TimeUnit parseTimeUnit(std::string_view s);
+
+/// Factor converting a value in the given unit to rad/s.
+[[nodiscard]] double toSiFactor(GyrUnit u) noexcept;
+/// Factor converting a value in the given unit to m/s².
+[[nodiscard]] double toSiFactor(AccUnit u) noexcept;
+/// Factor converting a value in the given unit to µT.
+[[nodiscard]] double toSiFactor(MagUnit u) noexcept;
+/// Factor converting a value in the given unit to s.
+[[nodiscard]] double toSiFactor(TimeUnit u) noexcept;
+
+// ---- CSV reader ---------------------------------------------------------------------------------------
+
+/// Logical columns of an IMU CSV file, in this fixed order.
+enum class ImuColumn : int { T, GyrX, GyrY, GyrZ, AccX, AccY, AccZ, MagX, MagY, MagZ };
+inline constexpr std::size_t kNumImuColumns = 10;
+/// Logical names as used in column-mapping strings: t, gyr_x, gyr_y, gyr_z, acc_x, ..., mag_z.
+[[nodiscard]] std::string_view logicalColumnName(ImuColumn c) noexcept;
+
+/// Header name expected for each logical column (indexed by ImuColumn).
+struct ColumnMap {
+  /// Defaults: t, gx, gy, gz, ax, ay, az, mx, my, mz.
+  std::array<std::string, kNumImuColumns> names{"t", "gx", "gy", "gz", "ax", "ay", "az", "mx", "my", "mz"};
+  [[nodiscard]] const std::string& operator[](ImuColumn c) const { return names[static_cast<int>(c)]; }
+  [[nodiscard]] std::string& operator[](ImuColumn c) { return names[static_cast<int>(c)]; }
+};
+
+/// Parse a mapping "gyr_x=GyroX,acc_x=AccX,..." on top of `base` (default names). Keys are logical
+/// names (see logicalColumnName); values are header names (trimmed). An empty spec returns `base`.
+/// Throws UsageError for an unknown logical name (listing the valid ones), a missing '=', an empty
+/// header name or a key given twice.
+[[nodiscard]] ColumnMap parseColumnMap(std::string_view spec, const ColumnMap& base = {});
+
+/// Options of CsvImuReader.
+struct CsvReadOptions {
+  ColumnMap columns;                         ///< header names of the logical columns
+  GyrUnit gyr_unit = GyrUnit::RadPerSec;     ///< unit of the gyroscope columns
+  AccUnit acc_unit = AccUnit::MetrePerSec2;  ///< unit of the accelerometer columns
+  MagUnit mag_unit = MagUnit::MicroTesla;    ///< unit of the magnetometer columns
+  TimeUnit time_unit = TimeUnit::Sec;        ///< unit of the time column
+  /// If set (Hz, > 0): no time column is needed (any is ignored) and sample i (0-based) gets
+  /// t = i / rate_hz.
+  std::optional<double> rate_hz;
+  /// Field delimiter; '\0' = detect from the header line (the most frequent of ',' ';' '\t';
+  /// ',' if none occurs).
+  char delimiter = '\0';
+  /// Match header names case-insensitively when no exact (trimmed) match exists.
+  bool case_insensitive_fallback = true;
+  /// Require the three magnetometer columns (otherwise they are optional: absent -> 6D data).
+  bool require_mag = false;
+};
+
+/// Streaming reader of IMU samples from delimited text: one sample per next() call, memory bounded
+/// by the longest line (not the file length).
+///
+/// Format: the first line that is neither blank nor a comment ('#' as first non-blank character) is
+/// the header; header names are matched to ColumnMap names exactly after trimming whitespace (and
+/// optional surrounding double quotes), then case-insensitively as fallback. Columns not mapped are
+/// ignored. Magnetometer columns are optional unless require_mag (all three or none). Blank and
+/// comment lines are skipped everywhere; "\r\n" line endings are accepted; a UTF-8 BOM is skipped.
+/// Values are parsed with std::from_chars; "nan", "inf", "-inf" are accepted and passed through.
+/// Any problem throws DataError (exit 3) with display name, 1-based line and column; I/O failures
+/// throw IoError (exit 4).
+class CsvImuReader {
+ public:
+  /// Read from an existing stream (not owned; must outlive the reader). Reads the header now.
+  /// @param display_name name used in error messages (e.g. the file name or "<stdin>").
+  explicit CsvImuReader(std::istream& in, std::string display_name = "<stream>", CsvReadOptions opts = {});
+  /// Open `path` ("-" = standard input) and read the header. Throws IoError when the file is
+  /// missing, a directory or unreadable. @param display_name defaults to path ("<stdin>" for "-").
+  explicit CsvImuReader(const std::string& path, CsvReadOptions opts = {}, std::string display_name = {});
+  ~CsvImuReader();
+  CsvImuReader(CsvImuReader&&) noexcept;
+  CsvImuReader& operator=(CsvImuReader&&) noexcept;
+  CsvImuReader(const CsvImuReader&) = delete;
+  CsvImuReader& operator=(const CsvImuReader&) = delete;
+
+  /// Read the next sample into `out` (SI units). Returns false at end of input (out untouched).
+  /// Throws DataError / IoError. Allocates nothing in the steady state.
+  bool next(ImuSample& out);
+
+  /// 1-based line number of the line last consumed: the header right after construction, then the
+  /// line of the sample last returned by next().
+  [[nodiscard]] std::size_t line() const noexcept;
+  /// Number of samples returned so far.
+  [[nodiscard]] std::size_t samplesRead() const noexcept;
+  /// True when the magnetometer columns are present (then every sample has has_mag = true).
+  [[nodiscard]] bool hasMag() const noexcept;
+  /// Delimiter in use (detected or forced).
+  [[nodiscard]] char delimiter() const noexcept;
+  /// Header names as found (trimmed).
+  [[nodiscard]] const std::vector<std::string>& header() const noexcept;
+  /// Display name used in messages.
+  [[nodiscard]] const std::string& name() const noexcept;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// ---- BROAD (HDF5) ---------------------------------------------------------------------------------------
+
+/// N×3 row-major matrix of doubles (one sample per row).
+using MatX3RowMajor = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+/// N×4 row-major matrix of doubles (one quaternion [w x y z] per row).
+using MatX4RowMajor = Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>;
+
+/// One BROAD trial (Laidig et al., Data 6(7), 2021, CC BY 4.0). IMU data in the sensor frame.
+struct BroadTrial {
+  MatX3RowMajor imu_gyr;  ///< angular rate [rad/s], N×3
+  MatX3RowMajor imu_acc;  ///< specific force [m/s²], N×3
+  MatX3RowMajor imu_mag;  ///< magnetic field [µT], N×3
+  /// Reference orientation q_enu_body, unit quaternion [w x y z], N×4; rows are NaN where the
+  /// optical system lost the markers.
+  MatX4RowMajor opt_quat;
+  MatX3RowMajor opt_pos;               ///< marker position [m], N×3, or 0×3 when absent (see has_opt_pos)
+  bool has_opt_pos = false;            ///< whether the file has opt_pos
+  std::vector<std::uint8_t> movement;  ///< N flags (0/1): samples that error metrics use
+  double sampling_rate = 0.0;          ///< [Hz] (about 285.714)
+  std::string info;                    ///< trial description (empty when the attribute is absent)
+  /// Number of samples N.
+  [[nodiscard]] std::size_t size() const noexcept { return static_cast<std::size_t>(imu_gyr.rows()); }
+};
+
+/// Read a whole BROAD trial file. Throws IoError when the file is missing / a directory /
+/// unreadable, DataError (with the file name) when it is not HDF5, lacks a required dataset or
+/// attribute (imu_gyr, imu_acc, imu_mag, opt_quat, movement, sampling_rate; named in the message), or
+/// a dataset has the wrong shape (expected vs found). HDF5's own error printing is silenced.
+/// Not thread-safe (the HDF5 library is the serial build).
+[[nodiscard]] BroadTrial readBroad(const std::string& path);
+
+/// Read only imu_gyr / imu_acc / imu_mag and sampling_rate of a BROAD file as samples with
+/// t = i / sampling_rate and has_mag = true. Same errors as readBroad.
+[[nodiscard]] std::vector<ImuSample> readBroadImu(const std::string& path);
+
+// ---- writers --------------------------------------------------------------------------------------------
+
+/// Options of the row writers.
+struct WriteOptions {
+  /// < 0: shortest representation that round-trips exactly (std::to_chars); >= 0: fixed notation with
+  /// this many digits after the decimal point.
+  int precision = -1;
+  char delimiter = ',';         ///< CSV only
+  bool write_header = true;     ///< CSV only: write the column-name line at construction
+  bool flush_each_row = false;  ///< flush the stream after every row (live streaming)
+};
+
+/// Generic writer of rows of doubles under fixed column names (the caller chooses the columns).
+/// Output errors (e.g. a closed pipe) throw IoError.
+class RowWriter {
+ public:
+  virtual ~RowWriter() = default;
+  /// Write one row; values.size() must equal columns().size() (else UsageError).
+  virtual void writeRow(std::span<const double> values) = 0;
+  /// Flush the underlying stream.
+  void flush();
+  [[nodiscard]] const std::vector<std::string>& columns() const noexcept { return columns_; }
+  /// Rows written so far.
+  [[nodiscard]] std::size_t rows() const noexcept { return rows_; }
+
+ protected:
+  RowWriter(std::ostream& out, std::vector<std::string> columns, WriteOptions opts, std::string name);
+  void checkRow(std::span<const double> values) const;
+  void emit();  ///< write buf_ to the stream, count the row, flush if requested, check the stream
+  void appendNumber(double v);
+
+  std::ostream& out_;
+  std::vector<std::string> columns_;
+  WriteOptions opts_;
+  std::string name_;
+  std::string buf_;
+  std::size_t rows_ = 0;
+};
+
+/// CSV: header line of column names, then one line per row; NaN / ±inf are written "nan", "inf",
+/// "-inf" (readable back by CsvImuReader).
+class CsvEstimateWriter : public RowWriter {
+ public:
+  /// @param name display name of the output for error messages.
+  CsvEstimateWriter(std::ostream& out, std::vector<std::string> columns, WriteOptions opts = {},
+                    std::string name = "<output>");
+  void writeRow(std::span<const double> values) override;
+};
+
+/// JSON lines: one object per row, {"col":value,...}; non-finite values are written as null.
+class JsonLinesWriter : public RowWriter {
+ public:
+  JsonLinesWriter(std::ostream& out, std::vector<std::string> columns, WriteOptions opts = {},
+                  std::string name = "<output>");
+  void writeRow(std::span<const double> values) override;
+
+ private:
+  std::vector<std::string> keys_;  // pre-escaped "\"name\":" prefixes
+};
+
+/// Output formats of makeRowWriter.
+enum class OutputFormat { Csv, JsonLines };
+/// Parse "csv" | "jsonl" (also "json-lines", "ndjson"). Throws UsageError.
+[[nodiscard]] OutputFormat parseOutputFormat(std::string_view s);
+/// Create the writer for a format.
+[[nodiscard]] std::unique_ptr<RowWriter> makeRowWriter(OutputFormat format, std::ostream& out,
+                                                       std::vector<std::string> columns,
+                                                       WriteOptions opts = {}, std::string name = "<output>");
+
+}  // namespace orient

@@ -1,0 +1,1 @@
+# pybind11 module (Python issue).

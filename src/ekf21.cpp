@@ -1,0 +1,620 @@
+// Ekf21: the two-step EKF of Farahan et al. 2022. Equation numbers refer to the paper; the
+// formulation as implemented (and where it deviates from the paper, and why) is docs/ekf21.md.
+#include "orient/ekf21.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace orient {
+
+namespace {
+
+template <typename T>
+bool allFinite(const Vec3<T>& v) {
+  return std::isfinite(v(0)) && std::isfinite(v(1)) && std::isfinite(v(2));
+}
+
+// Discrete first-order Gauss–Markov process, eq. (4)/(22): x' = φ x + v, with continuous
+// random-walk density `rw` and correlation factor λ. Returns φ and the variance of v.
+template <typename T>
+void gaussMarkov(T lambda, T rw2, T dt, T* phi, T* q) {
+  if (lambda <= T(0)) {
+    *phi = T(1);
+    *q = rw2 * dt;
+  } else {
+    *phi = std::exp(-lambda * dt);
+    *q = rw2 * (T(1) - (*phi) * (*phi)) / (T(2) * lambda);
+  }
+}
+
+}  // namespace
+
+template <typename T>
+Ekf21<T>::Ekf21(const Ekf21Params& params) : p_(params) {
+  setup();
+  reset();
+}
+
+template <typename T>
+void Ekf21<T>::setParams(const Ekf21Params& p) {
+  p_ = p;
+  setup();
+  if (s_.initialised && !s_.mag_ref_fixed && std::isfinite(p_.dip_deg) && std::isfinite(p_.field_norm)) {
+    setMagRef(T(p_.field_norm), deg2rad(T(p_.dip_deg)));
+  }
+}
+
+// Coefficients derived once from the parameters (squares, unit conversions).
+template <typename T>
+void Ekf21<T>::setup() {
+  c_.gyr_n2 = T(p_.gyr_noise * p_.gyr_noise);
+  c_.gyr_sat_n2 = T(p_.gyr_saturated_noise * p_.gyr_saturated_noise);
+  c_.gyr_rw2 = T(p_.gyr_bias_rw * p_.gyr_bias_rw);
+  c_.acc_n2 = T(p_.acc_noise * p_.acc_noise);
+  c_.acc_rw2 = T(p_.acc_bias_rw * p_.acc_bias_rw);
+  c_.mag_n2 = T(p_.mag_noise * p_.mag_noise);
+  c_.mag_rw2 = T(p_.mag_bias_rw * p_.mag_bias_rw);
+  c_.ref_rw2 = T(p_.mag_ref_rw * p_.mag_ref_rw);
+  c_.gravity = T(p_.gravity);
+  c_.gamma_scale = T(1.0 - p_.gamma * p_.gamma);
+  c_.gate = T(p_.inflation_gate);
+  c_.mag_norm_tol = T(p_.mag_norm_tolerance);
+  c_.dip_tol = deg2rad(T(p_.mag_dip_tolerance_deg));
+  c_.rest_gyr = T(p_.rest_gyr_threshold);
+  c_.rest_acc = T(p_.rest_acc_threshold);
+  c_.rest_n2 = c_.gyr_n2;
+  c_.cos_tol_hi = T(0);
+}
+
+template <typename T>
+void Ekf21<T>::reset() {
+  s_ = Ekf21State<T>();
+  if (std::isfinite(p_.dip_deg) && std::isfinite(p_.field_norm)) {
+    setMagRef(T(p_.field_norm) * c_.gamma_scale, deg2rad(T(p_.dip_deg)));
+    s_.mag_ref_fixed = true;
+  }
+}
+
+template <typename T>
+void Ekf21<T>::setInitialOrientation(const QuatT& q, T sigma_rad) {
+  QuatT q_enu = q.normalized();
+  if (p_.frame == Frame::NED) q_enu = nedToEnu(q_enu);
+  s_.q_earth_body = q_enu;
+  s_.q0_given = true;
+  s_.q0_sigma = sigma_rad;
+}
+
+// Earth field of eq. (7) in ENU: m_n = B (0, cos δ, −sin δ) (north on y, z up, field pointing down
+// for a positive dip).
+template <typename T>
+void Ekf21<T>::setMagRef(T norm, T dip) {
+  if (s_.lp_mag_norm == T(0)) {
+    s_.lp_mag_norm = norm;
+    s_.lp_mag_dip = dip;
+  }
+  s_.mag_ref_earth = Vec3T(T(0), norm * std::cos(dip), -norm * std::sin(dip));
+}
+
+template <typename T>
+T Ekf21<T>::dipDeg() const {
+  const Vec3T& m = s_.mag_ref_earth;
+  return rad2deg(std::atan2(-m(2), m(1)));
+}
+
+// Initial orientation (§3.8, eq. (11)–(13)). Eq. (11)–(13) read in a z-down frame; in ENU, with
+// the mean specific force f (pointing up) and the mean field m, the same roll/pitch/yaw follow from
+// the TRIAD construction below: up = f/|f|, east = m × up, north = up × east, and the rows of the
+// sensor-to-earth matrix are east, north, up expressed in the sensor frame. Without a
+// magnetometer, roll and pitch come from eq. (11) and yaw is set to 0.
+template <typename T>
+void Ekf21<T>::initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, bool still,
+                              const Vec3T& gyr_mean, T window_time) {
+  const Vec3T up = acc.normalized();
+  bool heading_known = false;
+  if (!s_.q0_given) {
+    Vec3T east = has_mag ? Vec3T(mag.cross(up)) : Vec3T::Zero();
+    if (has_mag && east.norm() > T(1e-3) * mag.norm()) {
+      east.normalize();
+      const Vec3T north = up.cross(east);
+      Mat3<T> R;
+      R.row(0) = east.transpose();
+      R.row(1) = north.transpose();
+      R.row(2) = up.transpose();
+      s_.q_earth_body = QuatT(R).normalized();
+      heading_known = true;
+    } else {
+      const T roll = std::atan2(up(1), up(2));                                  // eq. (11)
+      const T pitch = std::atan2(-up(0), std::sqrt(up(1) * up(1) + up(2) * up(2)));
+      s_.q_earth_body = eulerToQuat(roll, pitch, T(0));
+    }
+  }
+  // Earth field magnitude and dip (eq. (7)) from the same samples, unless given.
+  if (has_mag && !s_.mag_ref_fixed) {
+    const T mn = mag.norm();
+    if (mn > T(0)) {
+      const T dip = std::asin(std::clamp(-up.dot(mag) / mn, T(-1), T(1)));
+      setMagRef(mn, dip);
+    }
+  }
+  s_.P.setZero();
+  T tilt_sigma, heading_sigma;
+  if (s_.q0_given) {
+    tilt_sigma = heading_sigma = s_.q0_sigma;
+  } else if (still) {
+    // A still window's mean: tilt known to within the bias allowance, heading to the field's.
+    tilt_sigma = deg2rad(T(1));
+    heading_sigma = heading_known ? deg2rad(T(5)) : deg2rad(T(p_.init_heading_sigma_deg));
+  } else {
+    tilt_sigma = deg2rad(T(p_.init_tilt_sigma_deg));
+    heading_sigma = deg2rad(T(p_.init_heading_sigma_deg));
+  }
+  s_.P(0, 0) = s_.P(1, 1) = tilt_sigma * tilt_sigma;
+  s_.P(2, 2) = heading_sigma * heading_sigma;
+  T bg_sigma = T(p_.gyr_bias_sigma0);
+  if (still && window_time > T(0)) {
+    // eq. (13) ff.: the gyroscope bias is the mean rate of the still window.
+    s_.bias_gyr = gyr_mean;
+    const T mean_sigma = std::sqrt(c_.gyr_n2 / window_time);
+    bg_sigma = std::min(bg_sigma, std::max(mean_sigma, T(2e-3)));
+  } else {
+    s_.bias_gyr.setZero();
+  }
+  s_.P.template block<3, 3>(3, 3).diagonal().setConstant(bg_sigma * bg_sigma);
+  s_.P.template block<3, 3>(6, 6).diagonal().setConstant(T(p_.acc_bias_sigma0 * p_.acc_bias_sigma0));
+  s_.P.template block<3, 3>(9, 9).diagonal().setConstant(T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0));
+  // m_n: known if given; else estimated from the same samples as the heading, uncertain by x_m's σ.
+  const T ref_var = s_.mag_ref_fixed ? T(1e-4) : T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0);
+  s_.P(12, 12) = s_.P(13, 13) = ref_var;
+  s_.bias_acc.setZero();
+  s_.bias_mag.setZero();
+  s_.initialised = true;
+}
+
+// Time update, eq. (14), (19)–(26). The orientation is propagated on the linearisation point
+// (eq. (9)), η stays 0; its error dynamics are η' = η − T R̃' J_r(ωT) (δx_g + v_g) (eq. (19)
+// linearised; R̃' the new linearisation point, J_r the right Jacobian of SO(3)), so
+// F = [[I, A, 0, 0], [0, φ_g I, 0, 0], [0, 0, φ_a I, 0], [0, 0, 0, φ_m I]] and
+// G Q Gᵀ = diag(N_g² T I, q_g I, q_a I, q_m I) (R̃ R̃ᵀ = I, J_r J_rᵀ = I + O(|ωT|²)). P ← F P Fᵀ + G Q Gᵀ is evaluated over
+// the non-zero blocks only.
+template <typename T>
+void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
+  const Vec3T omega = gyr - s_.bias_gyr;                                // eq. (21)
+  const Vec3T phi = omega * dt;
+  s_.q_earth_body = (s_.q_earth_body * expQuat<T>(phi)).normalized();   // eq. (9)
+  const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
+  const Mat3<T> A = -dt * R * rightJacobian(phi);  // ∂η'/∂x_g of eq. (19), exact
+
+  T phi_g, q_g, phi_a, q_a, phi_m, q_m;
+  gaussMarkov(T(p_.gyr_bias_lambda), c_.gyr_rw2, dt, &phi_g, &q_g);   // eq. (22)
+  gaussMarkov(T(p_.acc_bias_lambda), c_.acc_rw2, dt, &phi_a, &q_a);   // eq. (24)
+  gaussMarkov(T(p_.mag_bias_lambda), c_.mag_rw2, dt, &phi_m, &q_m);   // eq. (26)
+
+  MatP& P = s_.P;
+  // F P: η rows get A · (x_g rows); bias rows are scaled.
+  P.template topRows<3>() += A * P.template middleRows<3>(3);
+  if (phi_g != T(1)) P.template middleRows<3>(3) *= phi_g;
+  if (phi_a != T(1)) P.template middleRows<3>(6) *= phi_a;
+  if (phi_m != T(1)) P.template middleRows<3>(9) *= phi_m;
+  // (F P) Fᵀ: the same on the columns.
+  P.template leftCols<3>() += P.template middleCols<3>(3) * A.transpose();
+  if (phi_g != T(1)) P.template middleCols<3>(3) *= phi_g;
+  if (phi_a != T(1)) P.template middleCols<3>(6) *= phi_a;
+  if (phi_m != T(1)) P.template middleCols<3>(9) *= phi_m;
+  // + G Q Gᵀ
+  const T qeta = (saturated ? c_.gyr_sat_n2 : c_.gyr_n2) * dt;
+  for (int i = 0; i < 3; ++i) {
+    P(i, i) += qeta;
+    P(3 + i, 3 + i) += q_g;
+    P(6 + i, 6 + i) += q_a;
+    P(9 + i, 9 + i) += q_m;
+  }
+  const T q_ref = c_.ref_rw2 * dt;
+  P(12, 12) += q_ref;
+  P(13, 13) += q_ref;
+}
+
+// Measurement update, eq. (16)–(18), with the second step of §4. H has two non-zero blocks:
+// H_eta (3×3) on η and the identity on one bias block. First step: ε, S₁ = H P Hᵀ + R and the
+// normalised innovation squared d² = εᵀ S₁⁻¹ ε. Second step (covariance inflation): when d²
+// exceeds the gate c, the measurement is inconsistent with the model (external acceleration, a
+// magnet nearby), and S₂ = H P Hᵀ + λ R with λ = d²/c (so the recomputed d² under S₂ is about c):
+// the gain is recomputed from S₂. The covariance is updated in Joseph form,
+// P ← (I − K H) P (I − K H)ᵀ + K (λR) Kᵀ = P − K Cᵀ − C Kᵀ + K S₂ Kᵀ with C = P Hᵀ.
+template <typename T>
+T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>& H_eta, int b, const Eigen::Matrix<T, 3, 2>* H_ref,
+                               T r_var, bool* inflated) {
+  using MatNx3 = Eigen::Matrix<T, 14, 3>;
+  MatP& P = s_.P;
+  const int bo = 3 * b;
+  MatNx3 C = P.template leftCols<3>() * H_eta.transpose() + P.template middleCols<3>(bo);
+  if (H_ref) C.noalias() += P.template rightCols<2>() * H_ref->transpose();
+  Mat3<T> S = H_eta * C.template topRows<3>() + C.template middleRows<3>(bo);
+  if (H_ref) S.noalias() += (*H_ref) * C.template bottomRows<2>();
+  S.diagonal().array() += r_var;
+  Mat3<T> Sinv = S.inverse();
+  const T nis = eps.dot(Sinv * eps);
+  *inflated = false;
+  if (p_.covariance_inflation && nis > c_.gate) {
+    const T lambda = nis / c_.gate;
+    S.diagonal().array() += (lambda - T(1)) * r_var;
+    Sinv = S.inverse();
+    *inflated = true;
+  }
+  if (!allFinite(Vec3T(Sinv.rowwise().sum()))) return nis;  // degenerate: skip the update
+  const MatNx3 K = C * Sinv;                                       // eq. (17)
+  const Eigen::Matrix<T, 14, 1> dx = K * eps;                      // eq. (16)
+  const MatNx3 KS = K * S;
+  P.noalias() -= K * C.transpose();
+  P.noalias() -= C * K.transpose();
+  P.noalias() += KS * K.transpose();
+  P = T(0.5) * (P + P.transpose()).eval();
+  applyCorrection(dx);
+  return nis;
+}
+
+// Relinearisation, eq. (20)/(27): q̃ ← exp_q(η̂/2) ⊗ q̃, η̂ ← 0; the biases take their corrections.
+template <typename T>
+void Ekf21<T>::applyCorrection(const Eigen::Matrix<T, 14, 1>& dx) {
+  s_.q_earth_body = (expQuat<T>(dx.template head<3>()) * s_.q_earth_body).normalized();
+  s_.bias_gyr += dx.template segment<3>(3);
+  s_.bias_acc += dx.template segment<3>(6);
+  s_.bias_mag += dx.template segment<3>(9);
+  s_.mag_ref_earth(1) += dx(12);
+  s_.mag_ref_earth(2) += dx(13);
+}
+
+template <typename T>
+typename Ekf21<T>::Vec3T Ekf21<T>::predictAcc(const QuatT& q, const Vec3T& bias_acc, T gravity) {
+  return q.toRotationMatrix().transpose() * Vec3T(T(0), T(0), gravity) + bias_acc;
+}
+
+template <typename T>
+typename Ekf21<T>::Vec3T Ekf21<T>::predictMag(const QuatT& q, const Vec3T& bias_mag, const Vec3T& m_n) {
+  return q.toRotationMatrix().transpose() * m_n + bias_mag;
+}
+
+// With R = exp([η×]) R̃:  Rᵀ r ≈ R̃ᵀ (I − [η×]) r = R̃ᵀ r + R̃ᵀ [r×] η.
+template <typename T>
+Mat3<T> Ekf21<T>::jacobianRefEta(const QuatT& q, const Vec3T& r) {
+  return q.toRotationMatrix().transpose() * skew(r);
+}
+
+template <typename T>
+void Ekf21<T>::accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag, T dt) {
+  s_.init_time += dt;
+  const T an = acc.norm();
+  // Running estimate of |m_n| and δ while no still window has fixed them.
+  if (has_mag && an > T(0) && mag.norm() > T(0)) {
+    s_.ref_norm_sum += mag.norm();
+    s_.ref_dip_sum += std::asin(std::clamp(-acc.dot(mag) / (an * mag.norm()), T(-1), T(1)));
+    s_.ref_n += 1;
+    if (!s_.mag_ref_fixed) setMagRef(s_.ref_norm_sum / T(s_.ref_n), s_.ref_dip_sum / T(s_.ref_n));
+  }
+  // Still-window search (§3.8): the rate stays near the window's mean and the specific force near
+  // its first value, with |f| near g.
+  // The tests use the low-passed samples (rest_filter_tau), so that sensor noise does not break them.
+  const Vec3T& lg = s_.lp_gyr;
+  const Vec3T& la = s_.lp_acc;
+  bool still = std::abs(la.norm() - c_.gravity) < T(2) * c_.rest_acc && lg.norm() < T(0.2);
+  if (still && s_.win_n > 0) {
+    const Vec3T gmean = s_.win_gyr / T(s_.win_n);
+    still = (lg - gmean).norm() < c_.rest_gyr && (la - s_.win_acc_first).norm() < c_.rest_acc;
+  }
+  if (!still) {
+    s_.win_n = 0;
+    s_.win_mag_n = 0;
+    s_.win_time = T(0);
+    s_.win_gyr.setZero();
+    s_.win_acc.setZero();
+    s_.win_mag.setZero();
+  } else {
+    if (s_.win_n == 0) s_.win_acc_first = la;
+    s_.win_gyr += gyr;
+    s_.win_acc += acc;
+    if (has_mag) {
+      s_.win_mag += mag;
+      s_.win_mag_n += 1;
+    }
+    s_.win_n += 1;
+    s_.win_time += dt;
+    if (s_.win_time >= T(p_.init_window)) {
+      const T n = T(s_.win_n);
+      const bool wm = s_.win_mag_n == s_.win_n;
+      initialiseFrom(s_.win_acc / n, wm ? Vec3T(s_.win_mag / n) : Vec3T::Zero(), wm, true,
+                     s_.win_gyr / n, s_.win_time);
+      s_.mag_ref_fixed = s_.mag_ref_fixed || wm;
+      s_.init_done = true;
+      return;
+    }
+  }
+  if (s_.init_time >= T(p_.init_max_wait)) {
+    s_.init_done = true;
+    s_.mag_ref_fixed = s_.mag_ref_fixed || s_.ref_n > 0;
+  }
+}
+
+template <typename T>
+void Ekf21<T>::computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag) {
+  s_.rate_body = gyr - s_.bias_gyr;                                                          // eq. (21)
+  s_.lin_acc_body = acc - s_.bias_acc - predictAcc(s_.q_earth_body, Vec3T::Zero(), c_.gravity);  // (23)
+  if (has_mag) {
+    s_.field_body = (mag - s_.bias_mag) / c_.gamma_scale;                                   // eq. (25)
+  } else {
+    s_.field_body.setConstant(std::numeric_limits<T>::quiet_NaN());
+  }
+}
+
+template <typename T>
+std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt) {
+  s_.samples += 1;
+  const bool has_mag = mag != nullptr;
+  const Vec3T m = has_mag ? *mag : Vec3T::Zero();
+  std::uint32_t flags = has_mag ? 0u : std::uint32_t(kFlagNoMag);
+  const bool finite = allFinite(gyr) && allFinite(acc) && (!has_mag || allFinite(m)) && std::isfinite(dt);
+  if (!finite || (s_.initialised && !(dt > T(0)))) {
+    s_.flags = flags | kFlagRejected | (s_.init_done ? 0u : std::uint32_t(kFlagInitialising));
+    return s_.flags;
+  }
+  const T an = acc.norm();
+  const bool acc_ok = an > T(0.5) * c_.gravity && an < T(5) * c_.gravity;
+  const bool mag_usable = has_mag && m.norm() > T(0) && m.norm() < T(1e4);
+
+  if (s_.initialised && dt > T(p_.max_dt)) {
+    // A gap beyond any sensible propagation: start over (§3.8 again), keeping the parameters.
+    reset();
+    flags |= kFlagReinitialised;
+  }
+  if (!s_.initialised) {
+    if (!acc_ok && !s_.q0_given) {
+      s_.flags = flags | kFlagAccSkipped | kFlagInitialising;
+      return s_.flags;
+    }
+    initialiseFrom(acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, Vec3T::Zero(), T(0));
+    s_.dt_mean = T(0);
+    computeOutputs(gyr, acc, m, has_mag);
+    s_.last_gyr = gyr;
+    s_.last_acc = acc;
+    s_.last_mag = m;
+    s_.flags = flags | kFlagInitialising;
+    return s_.flags;
+  }
+
+  // Gap detection: dt far above the running mean period is propagated with the real dt and flagged.
+  if (s_.dt_mean > T(0) && dt > T(10) * s_.dt_mean) {
+    flags |= kFlagGap;
+  } else {
+    s_.dt_mean = s_.dt_mean > T(0) ? s_.dt_mean + T(0.01) * (dt - s_.dt_mean) : dt;
+  }
+  s_.last_dt = dt;
+  bool saturated = false;
+  if (p_.gyr_range > 0) {
+    const T lim = T(p_.gyr_range) * T(0.999);
+    saturated = (gyr.array().abs() >= lim).any();
+    if (saturated) flags |= kFlagGyrSaturated;
+  }
+
+  // First-order low-pass of the raw samples for the still tests (init window, rest detection).
+  if (!s_.lp_started) {
+    s_.lp_gyr = gyr;
+    s_.lp_acc = acc;
+    s_.lp_started = true;
+  } else {
+    const T k = dt / (T(p_.rest_filter_tau) + dt);
+    s_.lp_gyr += k * (gyr - s_.lp_gyr);
+    s_.lp_acc += k * (acc - s_.lp_acc);
+  }
+  timeUpdate(gyr, dt, saturated);
+  if (!s_.init_done) {
+    accumulateInit(gyr, acc, m, mag_usable, dt);
+    if (!s_.init_done) flags |= kFlagInitialising;
+  }
+
+  const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
+  // Accelerometer: y_a = Rᵀ(−g_n) + x_a + v_a, eq. (5), with the linear acceleration as noise.
+  if (acc_ok) {
+    const Vec3T g_up(T(0), T(0), c_.gravity);
+    const Vec3T eps = acc - (R.transpose() * g_up + s_.bias_acc);
+    const Mat3<T> H = R.transpose() * skew(g_up);
+    bool inflated = false;
+    s_.nis_acc = measurementUpdate(eps, H, 2, nullptr, c_.acc_n2 / dt, &inflated);
+    if (inflated) flags |= kFlagAccInflated | kFlagAccDisturbed;
+  } else {
+    flags |= kFlagAccSkipped;
+  }
+  // Magnetometer: y_m = Rᵀ m_n + x_m + v_m, eq. (6) (x_m in the sensor frame, see docs).
+  if (mag_usable && s_.mag_ref_earth.squaredNorm() > T(0)) {
+    const Mat3<T> Rm = s_.q_earth_body.toRotationMatrix();
+    const Vec3T mc = m - s_.bias_mag;
+    const T ref_norm = s_.mag_ref_earth.norm();
+    const Vec3T up_body = Rm.row(2).transpose();
+    const T dip_meas = std::asin(std::clamp(-up_body.dot(mc) / mc.norm(), T(-1), T(1)));
+    const T dip_ref = std::asin(std::clamp(-s_.mag_ref_earth(2) / ref_norm, T(-1), T(1)));
+    // Tolerances widen with the uncertainty of x_m (3σ), so that an unlearnt hard-iron offset is
+    // not mistaken for a disturbance (it would then never be learnt).
+    const T sigma_m = std::sqrt(s_.P.template block<3, 3>(9, 9).trace() / T(3) +
+                                s_.P.template block<2, 2>(12, 12).trace() / T(2));
+    const T norm_tol = std::max(c_.mag_norm_tol * ref_norm, T(3) * sigma_m);
+    const T dip_tol = c_.dip_tol + T(3) * sigma_m / ref_norm;
+    const bool disturbed = std::abs(mc.norm() - ref_norm) > norm_tol || std::abs(dip_meas - dip_ref) > dip_tol;
+    s_.mag_ok_time = disturbed ? T(0) : s_.mag_ok_time + dt;
+    s_.mag_bad_time = disturbed ? s_.mag_bad_time + dt : T(0);
+    const T klp = dt / (T(1) + dt);
+    s_.lp_mag_norm += klp * (mc.norm() - s_.lp_mag_norm);
+    s_.lp_mag_dip += klp * (dip_meas - s_.lp_mag_dip);
+    if (p_.mag_rejection && s_.mag_bad_time > T(p_.mag_accept_time)) {
+      // Off the reference for so long that the reference is what is wrong (a new place, a
+      // magnet fixed to the sensor): take the present field as the new m_n.
+      setMagRef(s_.lp_mag_norm, s_.lp_mag_dip);
+      s_.P.template bottomRows<2>().setZero();
+      s_.P.template rightCols<2>().setZero();
+      s_.P(12, 12) = s_.P(13, 13) = T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0);
+      s_.mag_bad_time = T(0);
+      s_.mag_ok_time = T(1e9);
+    } else if (p_.mag_rejection && s_.init_done &&
+               (disturbed || s_.mag_ok_time < T(p_.mag_recovery_time))) {
+      flags |= kFlagMagDisturbed;
+    } else {
+      const Vec3T eps = m - (Rm.transpose() * s_.mag_ref_earth + s_.bias_mag);
+      Mat3<T> H = Rm.transpose() * skew(s_.mag_ref_earth);
+      // Heading only: η is in the earth frame, so its z component is the rotation about the
+      // vertical; dropping the x, y columns keeps the field from tilting the estimate.
+      if (p_.mag_heading_only) H.template leftCols<2>().setZero();
+      bool inflated = false;
+      // ∂h/∂(m_N, m_U) = R̃ᵀ [e_north, e_up]
+      const Eigen::Matrix<T, 3, 2> Href = Rm.transpose().template rightCols<2>();
+      s_.nis_mag = measurementUpdate(eps, H, 3, &Href, c_.mag_n2 / dt, &inflated);
+      if (inflated) flags |= kFlagMagInflated;
+    }
+  }
+  // Rest detection (beyond the paper): still for rest_time → zero-rate update y_g = x_g + v_g.
+  if (p_.rest_detection) {
+    const bool still_now = (s_.lp_gyr - s_.bias_gyr).norm() < c_.rest_gyr &&
+                           (s_.lp_acc - s_.rest_acc_ref).norm() < c_.rest_acc && acc_ok;
+    if (still_now) {
+      s_.rest_time += dt;
+    } else {
+      s_.rest_time = T(0);
+      s_.rest_acc_ref = s_.lp_acc;
+    }
+    if (s_.rest_time >= T(p_.rest_time)) {
+      bool inflated = false;
+      measurementUpdate(gyr - s_.bias_gyr, Mat3<T>::Zero(), 1, nullptr, c_.rest_n2 / dt, &inflated);
+      flags |= kFlagStill;
+    }
+  }
+  computeOutputs(gyr, acc, m, has_mag);
+  s_.last_gyr = gyr;
+  s_.last_acc = acc;
+  s_.last_mag = m;
+  s_.flags = flags;
+  return flags;
+}
+
+template <typename T>
+std::uint32_t Ekf21<T>::update(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, T dt) {
+  return step(gyr, acc, &mag, dt);
+}
+
+template <typename T>
+std::uint32_t Ekf21<T>::update(const Vec3T& gyr, const Vec3T& acc, T dt) {
+  return step(gyr, acc, nullptr, dt);
+}
+
+template <typename T>
+void Ekf21<T>::updateBatch(const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<T>& out) {
+  if (in.gyr_body.size() % 3 != 0) throw std::invalid_argument("Ekf21::updateBatch: gyr size not 3N");
+  const std::size_t n = in.gyr_body.size() / 3;
+  auto check = [n](std::size_t got, std::size_t per, const char* what, bool optional) {
+    if ((optional && got == 0) || got == per * n) return;
+    throw std::invalid_argument(std::string("Ekf21::updateBatch: ") + what + " has " + std::to_string(got) +
+                                " values, expected " + std::to_string(per * n));
+  };
+  check(in.acc_body.size(), 3, "acc_body", false);
+  check(in.mag_body.size(), 3, "mag_body", true);
+  check(in.t.size(), 1, "t", true);
+  check(out.quat.size(), 4, "quat", true);
+  check(out.euler_deg.size(), 3, "euler_deg", true);
+  check(out.rate_body.size(), 3, "rate_body", true);
+  check(out.lin_acc_body.size(), 3, "lin_acc_body", true);
+  check(out.field_body.size(), 3, "field_body", true);
+  check(out.bias_gyr.size(), 3, "bias_gyr", true);
+  check(out.bias_acc.size(), 3, "bias_acc", true);
+  check(out.bias_mag.size(), 3, "bias_mag", true);
+  check(out.flags.size(), 1, "flags", true);
+  if (in.t.empty() && !(in.dt > T(0))) throw std::invalid_argument("Ekf21::updateBatch: need t or dt > 0");
+  const bool has_mag = !in.mag_body.empty();
+  auto put3 = [](std::span<T> dst, std::size_t i, const Vec3T& v) {
+    if (!dst.empty()) {
+      dst[3 * i] = v(0);
+      dst[3 * i + 1] = v(1);
+      dst[3 * i + 2] = v(2);
+    }
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3T g(in.gyr_body[3 * i], in.gyr_body[3 * i + 1], in.gyr_body[3 * i + 2]);
+    const Vec3T a(in.acc_body[3 * i], in.acc_body[3 * i + 1], in.acc_body[3 * i + 2]);
+    const T dt = in.t.empty() ? in.dt : (i == 0 ? T(0) : in.t[i] - in.t[i - 1]);
+    std::uint32_t f;
+    if (has_mag) {
+      const Vec3T m(in.mag_body[3 * i], in.mag_body[3 * i + 1], in.mag_body[3 * i + 2]);
+      f = update(g, a, m, dt);
+    } else {
+      f = update(g, a, dt);
+    }
+    if (!out.quat.empty()) {
+      const QuatT q = quaternion();
+      out.quat[4 * i] = q.w();
+      out.quat[4 * i + 1] = q.x();
+      out.quat[4 * i + 2] = q.y();
+      out.quat[4 * i + 3] = q.z();
+    }
+    if (!out.euler_deg.empty()) put3(out.euler_deg, i, Vec3T(eulerRad() * (T(180) / std::numbers::pi_v<T>)));
+    put3(out.rate_body, i, s_.rate_body);
+    put3(out.lin_acc_body, i, s_.lin_acc_body);
+    put3(out.field_body, i, s_.field_body);
+    put3(out.bias_gyr, i, s_.bias_gyr);
+    put3(out.bias_acc, i, s_.bias_acc);
+    put3(out.bias_mag, i, s_.bias_mag);
+    if (!out.flags.empty()) out.flags[i] = f;
+  }
+}
+
+template <typename T>
+typename Ekf21<T>::QuatT Ekf21<T>::quaternion() const {
+  const QuatT q = p_.frame == Frame::NED ? enuToNed(s_.q_earth_body) : s_.q_earth_body;
+  return canonical(q);
+}
+
+template <typename T>
+typename Ekf21<T>::Vec3T Ekf21<T>::eulerRad() const {
+  return quatToEuler(quaternion());
+}
+
+template <typename T>
+Mat3<T> Ekf21<T>::rotationMatrix() const {
+  return quaternion().toRotationMatrix();
+}
+
+template <typename T>
+typename Ekf21<T>::Vec21 Ekf21<T>::state21() const {
+  Vec21 x;
+  x.template segment<3>(0).setZero();  // η after relinearisation, eq. (27)
+  x.template segment<3>(3) = s_.rate_body;
+  x.template segment<3>(6) = s_.bias_gyr;
+  x.template segment<3>(9) = s_.lin_acc_body;
+  x.template segment<3>(12) = s_.bias_acc;
+  x.template segment<3>(15) = s_.field_body;
+  x.template segment<3>(18) = s_.bias_mag;
+  return x;
+}
+
+// ω, a, m are functions of the sample and of [η, x_g, x_a, x_m] (eq. (21), (23), (25)):
+// Σ₂₁ = J P Jᵀ + D, with D the sample's own noise on the ω, a, m rows.
+template <typename T>
+typename Ekf21<T>::Mat21 Ekf21<T>::covariance21() const {
+  Eigen::Matrix<T, 21, 14> J = Eigen::Matrix<T, 21, 14>::Zero();
+  const Mat3<T> I = Mat3<T>::Identity();
+  const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
+  J.template block<3, 3>(0, 0) = I;
+  J.template block<3, 3>(3, 3) = -I;
+  J.template block<3, 3>(6, 3) = I;
+  J.template block<3, 3>(9, 0) = -R.transpose() * skew(Vec3T(T(0), T(0), c_.gravity));
+  J.template block<3, 3>(9, 6) = -I;
+  J.template block<3, 3>(12, 6) = I;
+  J.template block<3, 3>(15, 9) = -I / c_.gamma_scale;
+  J.template block<3, 3>(18, 9) = I;
+  Mat21 S = J * s_.P * J.transpose();
+  if (s_.last_dt > T(0)) {
+    for (int i = 0; i < 3; ++i) {
+      S(3 + i, 3 + i) += c_.gyr_n2 / s_.last_dt;
+      S(9 + i, 9 + i) += c_.acc_n2 / s_.last_dt;
+      S(15 + i, 15 + i) += c_.mag_n2 / s_.last_dt / (c_.gamma_scale * c_.gamma_scale);
+    }
+  }
+  return S;
+}
+
+template class Ekf21<double>;
+template class Ekf21<float>;
+
+}  // namespace orient

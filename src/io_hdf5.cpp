@@ -1,0 +1,279 @@
+// orient — BROAD trial reader on the HDF5 C API (private dependency; nothing of HDF5 in the headers).
+#include <hdf5.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+
+#include "orient/io.hpp"
+
+namespace orient {
+
+namespace {
+
+/// Owns an hid_t and closes it with the matching H5*close function.
+class Handle {
+ public:
+  using Closer = herr_t (*)(hid_t);
+  Handle() = default;
+  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
+  ~Handle() { reset(); }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  Handle(Handle&& o) noexcept : id_(o.id_), closer_(o.closer_) { o.id_ = H5I_INVALID_HID; }
+  Handle& operator=(Handle&& o) noexcept {
+    if (this != &o) {
+      reset();
+      id_ = o.id_;
+      closer_ = o.closer_;
+      o.id_ = H5I_INVALID_HID;
+    }
+    return *this;
+  }
+  [[nodiscard]] hid_t get() const noexcept { return id_; }
+  [[nodiscard]] bool valid() const noexcept { return id_ >= 0; }
+  void reset() noexcept {
+    if (id_ >= 0 && closer_ != nullptr) closer_(id_);
+    id_ = H5I_INVALID_HID;
+  }
+
+ private:
+  hid_t id_ = H5I_INVALID_HID;
+  Closer closer_ = nullptr;
+};
+
+/// Silences HDF5's automatic error printing for its lifetime and restores the previous handler.
+class QuietHdf5 {
+ public:
+  QuietHdf5() {
+    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
+  QuietHdf5(const QuietHdf5&) = delete;
+  QuietHdf5& operator=(const QuietHdf5&) = delete;
+
+ private:
+  H5E_auto2_t func_ = nullptr;
+  void* data_ = nullptr;
+};
+
+std::string shapeString(const std::vector<hsize_t>& dims) {
+  std::string s = "(";
+  for (std::size_t i = 0; i < dims.size(); ++i) {
+    if (i > 0) s += ", ";
+    s += std::to_string(dims[i]);
+  }
+  if (dims.size() == 1) s += ",";
+  return s + ")";
+}
+
+class BroadFile {
+ public:
+  explicit BroadFile(const std::string& path) : path_(path) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const fs::file_status st = fs::status(path, ec);
+    if (!fs::exists(st)) throw IoError(path, "no such file");
+    if (fs::is_directory(st)) throw IoError(path, "is a directory, expected an HDF5 file");
+    if (std::FILE* f = std::fopen(path.c_str(), "rb"); f == nullptr) {
+      const int err = errno;
+      throw IoError(path, std::string("cannot open for reading: ") + std::strerror(err));
+    } else {
+      std::fclose(f);
+    }
+    if (H5Fis_hdf5(path.c_str()) <= 0)
+      throw DataError(path, "not an HDF5 file (expected a BROAD trial .hdf5 file)");
+    file_ = Handle(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+    if (!file_.valid()) throw DataError(path, "cannot open as HDF5 (corrupt or unsupported file)");
+  }
+
+  [[nodiscard]] bool hasDataset(const char* name) const {
+    return H5Lexists(file_.get(), name, H5P_DEFAULT) > 0 &&
+           H5Oexists_by_name(file_.get(), name, H5P_DEFAULT) > 0;
+  }
+
+  /// Dataset of doubles with shape (n, cols) (n = npos: any, set on return). Returns row-major values.
+  template <int Cols>
+  Eigen::Matrix<double, Eigen::Dynamic, Cols, Eigen::RowMajor> readMatrix(const char* name,
+                                                                          std::size_t& n) const {
+    Handle ds = openDataset(name);
+    const std::vector<hsize_t> dims = datasetDims(ds, name);
+    const std::string expected =
+        "(" + (n == npos ? std::string("N") : std::to_string(n)) + ", " + std::to_string(Cols) + ")";
+    if (dims.size() != 2 || dims[1] != static_cast<hsize_t>(Cols) || (n != npos && dims[0] != n))
+      throw DataError(path_, "dataset '" + std::string(name) + "' has shape " + shapeString(dims) +
+                                 ", expected " + expected);
+    checkNumeric(ds, name);
+    n = static_cast<std::size_t>(dims[0]);
+    Eigen::Matrix<double, Eigen::Dynamic, Cols, Eigen::RowMajor> m(static_cast<Eigen::Index>(n), Cols);
+    if (n > 0 && H5Dread(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, m.data()) < 0)
+      throw DataError(path_, "cannot read dataset '" + std::string(name) + "' as float64");
+    return m;
+  }
+
+  /// Dataset of booleans / small integers with shape (n,); values reported as 0/1.
+  [[nodiscard]] std::vector<std::uint8_t> readFlags(const char* name, std::size_t n) const {
+    Handle ds = openDataset(name);
+    const std::vector<hsize_t> dims = datasetDims(ds, name);
+    if (dims.size() != 1 || dims[0] != n)
+      throw DataError(path_, "dataset '" + std::string(name) + "' has shape " + shapeString(dims) +
+                                 ", expected (" + std::to_string(n) + ",)");
+    Handle ftype(H5Dget_type(ds.get()), H5Tclose);
+    const H5T_class_t cls = H5Tget_class(ftype.get());
+    std::vector<std::uint8_t> flags(n, 0);
+    if (n == 0) return flags;
+    if (cls == H5T_ENUM || cls == H5T_BITFIELD) {
+      // h5py stores bool as an enum over int8 {FALSE=0, TRUE=1}: read the raw base integers.
+      Handle mtype(H5Tget_native_type(ftype.get(), H5T_DIR_ASCEND), H5Tclose);
+      const std::size_t sz = H5Tget_size(mtype.get());
+      if (!mtype.valid() || sz == 0 || sz > 8)
+        throw DataError(path_, "dataset '" + std::string(name) + "' has an unsupported element type");
+      std::vector<unsigned char> raw(n * sz);
+      if (H5Dread(ds.get(), mtype.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, raw.data()) < 0)
+        throw DataError(path_, "cannot read dataset '" + std::string(name) + "'");
+      for (std::size_t i = 0; i < n; ++i) {
+        bool any = false;
+        for (std::size_t k = 0; k < sz; ++k) any = any || raw[i * sz + k] != 0;
+        flags[i] = any ? 1 : 0;
+      }
+    } else if (cls == H5T_INTEGER || cls == H5T_FLOAT) {
+      std::vector<double> v(n);
+      if (H5Dread(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0)
+        throw DataError(path_, "cannot read dataset '" + std::string(name) + "'");
+      for (std::size_t i = 0; i < n; ++i) flags[i] = v[i] != 0.0 ? 1 : 0;
+    } else {
+      throw DataError(path_, "dataset '" + std::string(name) + "' is not boolean/integer");
+    }
+    return flags;
+  }
+
+  [[nodiscard]] double readDoubleAttr(const char* name) const {
+    if (H5Aexists(file_.get(), name) <= 0)
+      throw DataError(path_, "missing attribute '" + std::string(name) + "'");
+    Handle a(H5Aopen(file_.get(), name, H5P_DEFAULT), H5Aclose);
+    Handle sp(H5Aget_space(a.get()), H5Sclose);
+    if (!a.valid() || !sp.valid() || H5Sget_simple_extent_npoints(sp.get()) != 1)
+      throw DataError(path_, "attribute '" + std::string(name) + "' is not a single number");
+    Handle t(H5Aget_type(a.get()), H5Tclose);
+    const H5T_class_t cls = H5Tget_class(t.get());
+    if (cls != H5T_FLOAT && cls != H5T_INTEGER)
+      throw DataError(path_, "attribute '" + std::string(name) + "' is not a number");
+    double v = 0.0;
+    if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0)
+      throw DataError(path_, "cannot read attribute '" + std::string(name) + "'");
+    return v;
+  }
+
+  /// String attribute (variable or fixed length); nullopt when absent or not a string.
+  [[nodiscard]] std::optional<std::string> readStringAttr(const char* name) const {
+    if (H5Aexists(file_.get(), name) <= 0) return std::nullopt;
+    Handle a(H5Aopen(file_.get(), name, H5P_DEFAULT), H5Aclose);
+    if (!a.valid()) return std::nullopt;
+    Handle ft(H5Aget_type(a.get()), H5Tclose);
+    Handle sp(H5Aget_space(a.get()), H5Sclose);
+    if (H5Tget_class(ft.get()) != H5T_STRING || H5Sget_simple_extent_npoints(sp.get()) != 1)
+      return std::nullopt;
+    Handle mt(H5Tcopy(H5T_C_S1), H5Tclose);
+    H5Tset_cset(mt.get(), H5Tget_cset(ft.get()));
+    if (H5Tis_variable_str(ft.get()) > 0) {
+      H5Tset_size(mt.get(), H5T_VARIABLE);
+      char* s = nullptr;
+      if (H5Aread(a.get(), mt.get(), &s) < 0) return std::nullopt;
+      std::string out = s != nullptr ? std::string(s) : std::string();
+      if (s != nullptr) H5free_memory(s);
+      return out;
+    }
+    const std::size_t sz = H5Tget_size(ft.get());
+    H5Tset_size(mt.get(), sz);
+    H5Tset_strpad(mt.get(), H5T_STR_NULLPAD);
+    std::string out(sz, '\0');
+    if (sz > 0 && H5Aread(a.get(), mt.get(), out.data()) < 0) return std::nullopt;
+    while (!out.empty() && (out.back() == '\0' || out.back() == ' ')) out.pop_back();
+    return out;
+  }
+
+  static constexpr std::size_t npos = static_cast<std::size_t>(-1);
+
+ private:
+  [[nodiscard]] Handle openDataset(const char* name) const {
+    if (!hasDataset(name)) throw DataError(path_, "missing dataset '" + std::string(name) + "'");
+    Handle ds(H5Dopen2(file_.get(), name, H5P_DEFAULT), H5Dclose);
+    if (!ds.valid()) throw DataError(path_, "cannot open dataset '" + std::string(name) + "'");
+    return ds;
+  }
+
+  [[nodiscard]] std::vector<hsize_t> datasetDims(const Handle& ds, const char* name) const {
+    Handle sp(H5Dget_space(ds.get()), H5Sclose);
+    const int rank = sp.valid() ? H5Sget_simple_extent_ndims(sp.get()) : -1;
+    if (rank < 0) throw DataError(path_, "cannot read the shape of dataset '" + std::string(name) + "'");
+    std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
+    if (rank > 0) H5Sget_simple_extent_dims(sp.get(), dims.data(), nullptr);
+    return dims;
+  }
+
+  void checkNumeric(const Handle& ds, const char* name) const {
+    Handle t(H5Dget_type(ds.get()), H5Tclose);
+    const H5T_class_t cls = H5Tget_class(t.get());
+    if (cls != H5T_FLOAT && cls != H5T_INTEGER)
+      throw DataError(path_, "dataset '" + std::string(name) + "' is not numeric (expected float64)");
+  }
+
+  std::string path_;
+  Handle file_;
+};
+
+double checkedRate(double rate, const std::string& path) {
+  if (!(rate > 0.0) || !std::isfinite(rate))
+    throw DataError(
+        path, "attribute 'sampling_rate' must be a positive number of Hz, found " + std::to_string(rate));
+  return rate;
+}
+
+}  // namespace
+
+BroadTrial readBroad(const std::string& path) {
+  QuietHdf5 quiet;
+  BroadFile f(path);
+  BroadTrial tr;
+  std::size_t n = BroadFile::npos;
+  tr.imu_gyr = f.readMatrix<3>("imu_gyr", n);
+  tr.imu_acc = f.readMatrix<3>("imu_acc", n);
+  tr.imu_mag = f.readMatrix<3>("imu_mag", n);
+  tr.opt_quat = f.readMatrix<4>("opt_quat", n);
+  if (f.hasDataset("opt_pos")) {
+    tr.opt_pos = f.readMatrix<3>("opt_pos", n);
+    tr.has_opt_pos = true;
+  } else {
+    tr.opt_pos.resize(0, 3);
+  }
+  tr.movement = f.readFlags("movement", n);
+  tr.sampling_rate = checkedRate(f.readDoubleAttr("sampling_rate"), path);
+  tr.info = f.readStringAttr("info").value_or(std::string());
+  return tr;
+}
+
+std::vector<ImuSample> readBroadImu(const std::string& path) {
+  QuietHdf5 quiet;
+  BroadFile f(path);
+  std::size_t n = BroadFile::npos;
+  const MatX3RowMajor gyr = f.readMatrix<3>("imu_gyr", n);
+  const MatX3RowMajor acc = f.readMatrix<3>("imu_acc", n);
+  const MatX3RowMajor mag = f.readMatrix<3>("imu_mag", n);
+  const double rate = checkedRate(f.readDoubleAttr("sampling_rate"), path);
+  std::vector<ImuSample> out(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto r = static_cast<Eigen::Index>(i);
+    ImuSample& s = out[i];
+    s.t = static_cast<double>(i) / rate;
+    s.gyr_body = gyr.row(r).transpose();
+    s.acc_body = acc.row(r).transpose();
+    s.mag_body = mag.row(r).transpose();
+    s.has_mag = true;
+  }
+  return out;
+}
+
+}  // namespace orient

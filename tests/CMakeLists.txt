@@ -1,0 +1,20 @@
+include(GoogleTest)
+
+# orient_add_test(NAME SOURCES...): one GoogleTest executable per concern.
+function(orient_add_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE orient::orient orient_warnings GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE ORIENT_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+                                             ORIENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                             ORIENT_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+orient_add_test(test_rotation test_rotation.cpp)
+orient_add_test(test_ekf21 test_ekf21.cpp)
+orient_add_test(test_io test_io.cpp)
+orient_add_test(test_analysis test_analysis.cpp)
+orient_add_test(test_baselines test_baselines.cpp)
+orient_add_test(test_metrics test_metrics.cpp)
+orient_add_test(test_calibration test_calibration.cpp)
+# [tests: add new test executables above this line]
