@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace orient {
 
@@ -506,8 +507,10 @@ void Ekf21<T>::updateBatch(const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<
   const std::size_t n = in.gyr_body.size() / 3;
   auto check = [n](std::size_t got, std::size_t per, const char* what, bool optional) {
     if ((optional && got == 0) || got == per * n) return;
-    throw std::invalid_argument(std::string("Ekf21::updateBatch: ") + what + " has " + std::to_string(got) +
-                                " values, expected " + std::to_string(per * n));
+    std::string msg = "Ekf21::updateBatch: ";
+    msg.append(what).append(" has ").append(std::to_string(got)).append(" values, expected ");
+    msg.append(std::to_string(per * n));
+    throw std::invalid_argument(msg);
   };
   check(in.acc_body.size(), 3, "acc_body", false);
   check(in.mag_body.size(), 3, "mag_body", true);
