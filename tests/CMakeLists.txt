@@ -17,4 +17,11 @@ orient_add_test(test_analysis test_analysis.cpp)
 orient_add_test(test_baselines test_baselines.cpp)
 orient_add_test(test_metrics test_metrics.cpp)
 orient_add_test(test_calibration test_calibration.cpp)
+# Long-run test: not in the default run (CONFIGURATIONS long); run it with
+#   ctest --test-dir build -C long -L long --output-on-failure
+add_executable(test_long test_long.cpp)
+target_link_libraries(test_long PRIVATE orient::orient orient_warnings GTest::gtest GTest::gtest_main)
+add_test(NAME ekf21_long_run COMMAND test_long CONFIGURATIONS long)
+set_tests_properties(ekf21_long_run PROPERTIES LABELS long TIMEOUT 3600)
+orient_add_test(test_params_io test_params_io.cpp)
 # [tests: add new test executables above this line]
