@@ -394,6 +394,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     if (saturated) flags |= kFlagGyrSaturated;
   }
 
+  const bool incoming_healthy = healthy();  // checked again after the updates (divergence guard)
   // First-order low-pass of the raw samples for the still tests (init window, rest detection).
   if (!s_.lp_started) {
     s_.lp_gyr = gyr;
@@ -483,12 +484,26 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       flags |= kFlagStill;
     }
   }
+  // Divergence guard: a covariance that is no longer finite or has a negative variance, or a
+  // non-finite state, cannot be repaired by further updates: start over from this sample.
+  if (!healthy() || !incoming_healthy) {
+    reset();
+    initialiseFrom(acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, Vec3T::Zero(), T(0));
+    flags |= kFlagReinitialised | kFlagInitialising;
+  }
   computeOutputs(gyr, acc, m, has_mag);
   s_.last_gyr = gyr;
   s_.last_acc = acc;
   s_.last_mag = m;
   s_.flags = flags;
   return flags;
+}
+
+template <typename T>
+bool Ekf21<T>::healthy() const {
+  return s_.P.allFinite() && (s_.P.diagonal().array() >= T(0)).all() && s_.q_earth_body.coeffs().allFinite() &&
+         allFinite(s_.bias_gyr) && allFinite(s_.bias_acc) && allFinite(s_.bias_mag) &&
+         allFinite(s_.mag_ref_earth);
 }
 
 template <typename T>

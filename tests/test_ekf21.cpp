@@ -376,3 +376,51 @@ TEST(Ekf21Api, ExplicitInitialOrientationIsUsed) {
   for (int i = 0; i < 6000; ++i) f.update(Vec3d::Zero(), acc, mag, 0.01);
   EXPECT_LT(angleBetween(f.quaternion(), Quatd::Identity()), 2.0 * kD2R);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Robustness of single samples and of the state.
+
+TEST(Ekf21Robust, DivergenceGuardReinitialises) {
+  Ekf21d f;
+  const Vec3d acc(0, 0, 9.81), mag(0, 25, -43);
+  for (int i = 0; i < 300; ++i) f.update(Vec3d::Zero(), acc, mag, i ? 0.01 : 0.0);
+  auto s = f.getState();
+  s.P(4, 4) = std::numeric_limits<double>::quiet_NaN();
+  f.setState(s);
+  const auto fl = f.update(Vec3d::Zero(), acc, mag, 0.01);
+  EXPECT_TRUE(fl & kFlagReinitialised);
+  EXPECT_TRUE(f.covariance().allFinite());
+  EXPECT_LT(f.eulerRad().norm(), 1e-3);
+  s = f.getState();
+  s.P(0, 0) = -1.0;  // negative variance
+  f.setState(s);
+  EXPECT_TRUE(f.update(Vec3d::Zero(), acc, mag, 0.01) & kFlagReinitialised);
+}
+
+TEST(Ekf21Robust, QuaternionStaysUnit) {
+  const SimResult sim = simulate(simScenario("brisk"));
+  Ekf21d f;
+  double worst = 0;
+  for (std::size_t i = 0; i < sim.imu.size(); ++i) {
+    const auto& s = sim.imu[i];
+    f.update(s.gyr_body, s.acc_body, s.mag_body, i ? 0.01 : 0.0);
+    worst = std::max(worst, std::abs(f.getState().q_earth_body.norm() - 1.0));
+  }
+  EXPECT_LT(worst, 1e-12);
+}
+
+TEST(Ekf21Robust, GyroSaturationGapsAndLongGaps) {
+  Ekf21Params p;
+  p.gyr_range = 2.0;
+  Ekf21d f(p);
+  const Vec3d acc(0, 0, 9.81), mag(0, 25, -43);
+  for (int i = 0; i < 300; ++i) f.update(Vec3d::Zero(), acc, mag, i ? 0.01 : 0.0);
+  EXPECT_TRUE(f.update(Vec3d(2.0, 0, 0), acc, mag, 0.01) & kFlagGyrSaturated);
+  EXPECT_FALSE(f.update(Vec3d(1.0, 0, 0), acc, mag, 0.01) & kFlagGyrSaturated);
+  const auto gap = f.update(Vec3d::Zero(), acc, mag, 0.5);  // 50 periods: propagated, flagged
+  EXPECT_TRUE(gap & kFlagGap);
+  EXPECT_FALSE(gap & kFlagReinitialised);
+  const auto big = f.update(Vec3d::Zero(), acc, mag, 5.0);  // beyond max_dt: start over
+  EXPECT_TRUE(big & kFlagReinitialised);
+  EXPECT_TRUE(f.quaternion().coeffs().allFinite());
+}

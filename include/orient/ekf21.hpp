@@ -231,6 +231,7 @@ class Ekf21 {
   void accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag, T dt);
   void computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag);
   std::uint32_t step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt);
+  bool healthy() const;  ///< covariance finite with non-negative variances, state finite
 
   Ekf21Params p_;
   Coeffs c_{};
