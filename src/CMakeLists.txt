@@ -11,6 +11,9 @@ add_library(orient SHARED
   mahony.cpp
   metrics.cpp
   calibration.cpp
+  params_io.cpp
+  evaluate.cpp
+  report.cpp
   # [sources: add new library sources above this line]
 )
 add_library(orient::orient ALIAS orient)
@@ -21,7 +24,7 @@ target_include_directories(orient PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}
 target_link_libraries(orient PUBLIC Eigen3::Eigen
                              PRIVATE $<BUILD_INTERFACE:orient_warnings> $<BUILD_INTERFACE:PkgConfig::FFTW3>
                                      $<BUILD_INTERFACE:hdf5::hdf5> $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
-if(ORIENT_SANITIZE)
+if(ORIENT_SANITIZE OR ORIENT_FUZZ)
   target_link_libraries(orient PUBLIC $<BUILD_INTERFACE:orient_warnings>)
 endif()
 target_compile_features(orient PUBLIC cxx_std_20)
