@@ -1,1 +1,5 @@
 # Google Benchmark programs (speed issue).
+# orient-bench: per-sample cost of Ekf21 (9D/6D, double/float, batch) and of the Madgwick and
+# Mahony baselines over a simulated recording. Takes Google Benchmark's flags.
+add_executable(orient-bench bench_filters.cpp)
+target_link_libraries(orient-bench PRIVATE orient::orient orient_warnings benchmark::benchmark)

@@ -34,7 +34,11 @@ for t in csv hdf5 ekf21 params_json; do
   bin=build-fuzz/bin/fuzz_$t
   [ -x "$bin" ] || continue
   echo "== fuzz_$t for $SECONDS_EACH s"
-  "$bin" -max_total_time="$SECONDS_EACH" -timeout=10 -rss_limit_mb=2048 -artifact_prefix=fuzz/artifacts/ \
+  extra=""
+  # libhdf5 itself leaks a few bytes on some corrupt files (the stack is entirely inside
+  # libhdf5_serial, our handles are RAII-closed): leak detection off for that target only.
+  [ "$t" = hdf5 ] && extra="-detect_leaks=0"
+  "$bin" $extra -max_total_time="$SECONDS_EACH" -timeout=10 -rss_limit_mb=2048 -artifact_prefix=fuzz/artifacts/ \
     -print_final_stats=1 "$work/$t" 2>&1 | grep -E "^stat::|Done|ERROR|SUMMARY|crash-|timeout-" || true
   echo "corpus files: $(ls "$work/$t" | wc -l)"
 done

@@ -9,4 +9,5 @@ $SUDO apt-get install -y --no-install-recommends \
   g++ cmake make pkg-config \
   libeigen3-dev libcli11-dev libfmt-dev libhdf5-dev libfftw3-dev nlohmann-json3-dev \
   libgtest-dev libgmock-dev libbenchmark-dev \
-  python3 python3-dev pybind11-dev python3-numpy python3-matplotlib python3-h5py python3-pytest
+  python3 python3-dev pybind11-dev python3-numpy python3-matplotlib python3-h5py python3-pytest \
+  chromium  # headless browser: the report page test (tests/test_report.cpp) opens index.html in it

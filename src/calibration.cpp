@@ -743,12 +743,12 @@ AccCalibrationResult calibrateAcc(const std::vector<Vec3d>& acc_ms2, const std::
   const auto trim = static_cast<std::size_t>(std::lround(std::max(0.0, opt.edge_trim_s) * rate_hz));
   const std::size_t n = acc_ms2.size();
   std::size_t n_intervals = 0;
+  const auto still = [&](std::size_t k) {
+    return gyr_rads[k].allFinite() && acc_ms2[k].allFinite() &&
+           gyr_rads[k].norm() < opt.gyr_still_threshold_rads;
+  };
   std::size_t i = 0;
   while (i < n) {
-    const auto still = [&](std::size_t k) {
-      return gyr_rads[k].allFinite() && acc_ms2[k].allFinite() &&
-             gyr_rads[k].norm() < opt.gyr_still_threshold_rads;
-    };
     if (!still(i)) {
       ++i;
       continue;
@@ -806,7 +806,7 @@ AccCalibrationResult calibrateAcc(const std::vector<Vec3d>& acc_ms2, const std::
   Vec3d o0 = Vec3d::Zero();
   Mat3d m0 = Mat3d::Identity();
   const EllipsoidFit ell = res.full_model ? fitEllipsoid(means) : EllipsoidFit{};
-  if (ell.ok && ell.axis_ratio < 1.0 + 4.0 * opt.max_scale_deviation) {
+  if (ell.ok) {
     o0 = ell.centre;
     m0 = g * ell.m_unit;
   } else if (const SphereFit sph = fitSphere(means); sph.ok) {

@@ -181,9 +181,24 @@ template <typename T>
 void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
   const Vec3T omega = gyr - s_.bias_gyr;                                // eq. (21)
   const Vec3T phi = omega * dt;
-  s_.q_earth_body = (s_.q_earth_body * expQuat<T>(phi)).normalized();   // eq. (9)
+  // exp_q and the right Jacobian J_r of the same rotation vector share one sin/cos of θ/2:
+  // J_r = I − a[φ×] + b[φ×]², a = (1 − cos θ)/θ² = 2 sin²(θ/2)/θ², b = (θ − sin θ)/θ³.
+  const T th = phi.norm();
+  QuatT dq;
+  Mat3<T> Jr;
+  if (th < T(1e-3)) {
+    dq = expQuat<T>(phi);  // Taylor branches
+    Jr = rightJacobian(phi);
+  } else {
+    const T sh = std::sin(th / T(2)), ch = std::cos(th / T(2));
+    dq = QuatT(ch, sh / th * phi(0), sh / th * phi(1), sh / th * phi(2));
+    const T a = T(2) * sh * sh / (th * th), bcoef = (th - T(2) * sh * ch) / (th * th * th);
+    const Mat3<T> K = skew(phi);
+    Jr = Mat3<T>::Identity() - a * K + bcoef * (K * K);
+  }
+  s_.q_earth_body = (s_.q_earth_body * dq).normalized();  // eq. (9)
   const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
-  const Mat3<T> A = -dt * R * rightJacobian(phi);  // ∂η'/∂x_g of eq. (19), exact
+  const Mat3<T> A = -dt * R * Jr;  // ∂η'/∂x_g of eq. (19), exact
 
   T phi_g, q_g, phi_a, q_a, phi_m, q_m;
   gaussMarkov(T(p_.gyr_bias_lambda), c_.gyr_rw2, dt, &phi_g, &q_g);   // eq. (22)
@@ -191,16 +206,27 @@ void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
   gaussMarkov(T(p_.mag_bias_lambda), c_.mag_rw2, dt, &phi_m, &q_m);   // eq. (26)
 
   MatP& P = s_.P;
-  // F P: η rows get A · (x_g rows); bias rows are scaled.
-  P.template topRows<3>() += A * P.template middleRows<3>(3);
-  if (phi_g != T(1)) P.template middleRows<3>(3) *= phi_g;
-  if (phi_a != T(1)) P.template middleRows<3>(6) *= phi_a;
-  if (phi_m != T(1)) P.template middleRows<3>(9) *= phi_m;
-  // (F P) Fᵀ: the same on the columns.
-  P.template leftCols<3>() += P.template middleCols<3>(3) * A.transpose();
-  if (phi_g != T(1)) P.template middleCols<3>(3) *= phi_g;
-  if (phi_a != T(1)) P.template middleCols<3>(6) *= phi_a;
-  if (phi_m != T(1)) P.template middleCols<3>(9) *= phi_m;
+  // F P Fᵀ by blocks (docs/performance.md). With D = diag(φ_g I, φ_a I, φ_m I, I₂) on the 11 states
+  // after η and M = the η rows of F P = P_η,: + A P_g,: (3×14):
+  //   η,η block  = M_η + M_g Aᵀ (symmetrised),   η,rest block = M_rest D (mirrored below η),
+  //   rest,rest  = D P_rest,rest D.
+  // Products are lazy (coefficient-based, unrolled): for these sizes Eigen would otherwise go
+  // through its general GEMM kernel (packing, blocking), which costs more than the arithmetic.
+  Eigen::Matrix<T, 3, 14> M = P.template topRows<3>();
+  M.noalias() += A.lazyProduct(P.template middleRows<3>(3));
+  Mat3<T> Pee = M.template leftCols<3>();
+  Pee.noalias() += M.template middleCols<3>(3).lazyProduct(A.transpose());
+  const T phis[3] = {phi_g, phi_a, phi_m};
+  for (int b = 0; b < 3; ++b) {
+    if (phis[b] == T(1)) continue;
+    const int o = 3 + 3 * b;
+    P.template block<3, 11>(o, 3) *= phis[b];
+    P.template block<11, 3>(3, o) *= phis[b];
+    M.template middleCols<3>(o) *= phis[b];
+  }
+  P.template topLeftCorner<3, 3>() = T(0.5) * (Pee + Pee.transpose());
+  P.template topRightCorner<3, 11>() = M.template rightCols<11>();
+  P.template bottomLeftCorner<11, 3>() = M.template rightCols<11>().transpose();
   // + G Q Gᵀ
   const T qeta = (saturated ? c_.gyr_sat_n2 : c_.gyr_n2) * dt;
   for (int i = 0; i < 3; ++i) {
@@ -214,6 +240,45 @@ void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
   P(13, 13) += q_ref;
 }
 
+namespace {
+
+// Cholesky factor L (lower) of a symmetric 3×3 matrix S = L Lᵀ, reading the lower triangle only.
+// Returns false (L undefined) unless S is positive definite with finite entries.
+template <typename T>
+bool cholesky3(const Mat3<T>& S, Mat3<T>* L) {
+  const T d0 = S(0, 0);
+  if (!(d0 > T(0)) || !std::isfinite(d0)) return false;
+  const T l00 = std::sqrt(d0);
+  const T l10 = S(1, 0) / l00, l20 = S(2, 0) / l00;
+  const T d1 = S(1, 1) - l10 * l10;
+  if (!(d1 > T(0)) || !std::isfinite(d1)) return false;
+  const T l11 = std::sqrt(d1);
+  const T l21 = (S(2, 1) - l20 * l10) / l11;
+  const T d2 = S(2, 2) - l20 * l20 - l21 * l21;
+  if (!(d2 > T(0)) || !std::isfinite(d2)) return false;
+  *L << l00, T(0), T(0), l10, l11, T(0), l20, l21, std::sqrt(d2);
+  return true;
+}
+
+// P ← P − W Wᵀ (P symmetric 14×14, W 14×3), computing only the lower triangle, in fixed-size,
+// vectorisable column pairs (rows j..13 of columns j, j+1), then mirroring it: 112 of the 196
+// entries are computed, and P stays exactly symmetric.
+template <typename T, int J = 0>
+void subtractSymmetricOuter(Eigen::Matrix<T, 14, 14>* P, const Eigen::Matrix<T, 14, 3>& W) {
+  if constexpr (J < 14) {
+    constexpr int n = 14 - J;
+    P->template block<n, 2>(J, J).noalias() -=
+        W.template bottomRows<n>().lazyProduct(W.template middleRows<2>(J).transpose());
+    subtractSymmetricOuter<T, J + 2>(P, W);
+  } else {
+    for (int j = 1; j < 14; ++j) {
+      for (int i = 0; i < j; ++i) (*P)(i, j) = (*P)(j, i);
+    }
+  }
+}
+
+}  // namespace
+
 // Measurement update, eq. (16)–(18), with the second step of §4. H has two non-zero blocks:
 // H_eta (3×3) on η and the identity on one bias block. First step: ε, S₁ = H P Hᵀ + R and the
 // normalised innovation squared d² = εᵀ S₁⁻¹ ε. Second step (covariance inflation): when d²
@@ -221,34 +286,62 @@ void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
 // magnet nearby), and S₂ = H P Hᵀ + λ R with λ = d²/c (so the recomputed d² under S₂ is about c):
 // the gain is recomputed from S₂. The covariance is updated in Joseph form,
 // P ← (I − K H) P (I − K H)ᵀ + K (λR) Kᵀ = P − K Cᵀ − C Kᵀ + K S₂ Kᵀ with C = P Hᵀ.
+// Evaluation (docs/performance.md): K = C S₂⁻¹ is the optimal gain for S₂, so K S₂ Kᵀ = K Cᵀ = C Kᵀ
+// and the Joseph form equals P − C S₂⁻¹ Cᵀ exactly (in exact arithmetic; the dense reference test
+// checks the two to 1e-9). With S₂ = L Lᵀ (Cholesky) and W = C L⁻ᵀ (14×3): P ← P − W Wᵀ, which is
+// symmetric to the last bit (each (i,j) and (j,i) sum the same products); z = L⁻¹ ε gives
+// d² = zᵀ z and δx = K ε = W z. C and S use only the non-zero blocks and columns of H.
 template <typename T>
 T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>& H_eta, int b, const Eigen::Matrix<T, 3, 2>* H_ref,
                                T r_var, bool* inflated) {
   using MatNx3 = Eigen::Matrix<T, 14, 3>;
   MatP& P = s_.P;
   const int bo = 3 * b;
-  MatNx3 C = P.template leftCols<3>() * H_eta.transpose() + P.template middleCols<3>(bo);
-  if (H_ref) C.noalias() += P.template rightCols<2>() * H_ref->transpose();
-  Mat3<T> S = H_eta * C.template topRows<3>() + C.template middleRows<3>(bo);
-  if (H_ref) S.noalias() += (*H_ref) * C.template bottomRows<2>();
+  // C = P Hᵀ and S = H C + R over the non-zero blocks of H (zero columns of H_eta skipped: all of
+  // them for the zero-rate update, two of three for the heading-only magnetometer).
+  MatNx3 C = P.template middleCols<3>(bo);
+  bool eta_col[3];
+  for (int k = 0; k < 3; ++k) {
+    eta_col[k] = !H_eta.col(k).isZero(T(0));
+    if (eta_col[k]) C.noalias() += P.col(k) * H_eta.col(k).transpose();
+  }
+  if (H_ref) C.noalias() += P.template rightCols<2>().lazyProduct(H_ref->transpose());
+  Mat3<T> S = C.template middleRows<3>(bo);
+  for (int k = 0; k < 3; ++k) {
+    if (eta_col[k]) S.noalias() += H_eta.col(k) * C.row(k);
+  }
+  if (H_ref) S.noalias() += H_ref->lazyProduct(C.template bottomRows<2>());
   S.diagonal().array() += r_var;
-  Mat3<T> Sinv = S.inverse();
-  const T nis = eps.dot(Sinv * eps);
   *inflated = false;
+  Mat3<T> L;
+  if (!cholesky3(S, &L)) {
+    // Degenerate (cannot happen for a valid P and r_var > 0): report the NIS, skip the update.
+    return eps.dot(S.inverse() * eps);
+  }
+  // z = L⁻¹ ε (forward substitution), d² = |z|²
+  auto solveL = [](const Mat3<T>& Lf, const Vec3T& e) {
+    Vec3T z;
+    z(0) = e(0) / Lf(0, 0);
+    z(1) = (e(1) - Lf(1, 0) * z(0)) / Lf(1, 1);
+    z(2) = (e(2) - Lf(2, 0) * z(0) - Lf(2, 1) * z(1)) / Lf(2, 2);
+    return z;
+  };
+  Vec3T z = solveL(L, eps);
+  const T nis = z.squaredNorm();
   if (p_.covariance_inflation && nis > c_.gate) {
     const T lambda = nis / c_.gate;
     S.diagonal().array() += (lambda - T(1)) * r_var;
-    Sinv = S.inverse();
+    if (!cholesky3(S, &L)) return nis;
+    z = solveL(L, eps);
     *inflated = true;
   }
-  if (!allFinite(Vec3T(Sinv.rowwise().sum()))) return nis;  // degenerate: skip the update
-  const MatNx3 K = C * Sinv;                                       // eq. (17)
-  const Eigen::Matrix<T, 14, 1> dx = K * eps;                      // eq. (16)
-  const MatNx3 KS = K * S;
-  P.noalias() -= K * C.transpose();
-  P.noalias() -= C * K.transpose();
-  P.noalias() += KS * K.transpose();
-  P = T(0.5) * (P + P.transpose()).eval();
+  // W = C L⁻ᵀ, column by column (W Lᵀ = C)
+  MatNx3 W;
+  W.col(0) = C.col(0) / L(0, 0);
+  W.col(1) = (C.col(1) - L(1, 0) * W.col(0)) / L(1, 1);
+  W.col(2) = (C.col(2) - L(2, 0) * W.col(0) - L(2, 1) * W.col(1)) / L(2, 2);
+  const Eigen::Matrix<T, 14, 1> dx = W * z;                        // eq. (16), K ε = W z
+  subtractSymmetricOuter(&P, W);                                   // eq. (18), Joseph form = P − W Wᵀ
   applyCorrection(dx);
   return nis;
 }
@@ -337,7 +430,11 @@ void Ekf21<T>::accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& m
 template <typename T>
 void Ekf21<T>::computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag) {
   s_.rate_body = gyr - s_.bias_gyr;                                                          // eq. (21)
-  s_.lin_acc_body = acc - s_.bias_acc - predictAcc(s_.q_earth_body, Vec3T::Zero(), c_.gravity);  // (23)
+  // eq. (23): a = f − x_a − Rᵀ (0, 0, g); Rᵀ e_z is the third row of R, taken from q directly.
+  const QuatT& q = s_.q_earth_body;
+  const Vec3T up_body(T(2) * (q.x() * q.z() - q.w() * q.y()), T(2) * (q.y() * q.z() + q.w() * q.x()),
+                      T(1) - T(2) * (q.x() * q.x() + q.y() * q.y()));
+  s_.lin_acc_body = acc - s_.bias_acc - c_.gravity * up_body;
   if (has_mag) {
     s_.field_body = (mag - s_.bias_mag) / c_.gamma_scale;                                   // eq. (25)
   } else {
@@ -415,7 +512,15 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
   // Accelerometer: y_a = Rᵀ(−g_n) + x_a + v_a, eq. (5), with the linear acceleration as noise.
   if (acc_ok) {
     const Vec3T g_up(T(0), T(0), c_.gravity);
-    const Vec3T eps = acc - (R.transpose() * g_up + s_.bias_acc);
+    // Addition beyond the paper: the specific force low-passed in the earth frame (acc_lowpass_tau).
+    Vec3T acc_meas = acc;
+    if (p_.acc_lowpass_tau > 0) {
+      const Vec3T f_earth = R * (acc - s_.bias_acc);
+      if (s_.lp_acc_earth.squaredNorm() == T(0)) s_.lp_acc_earth = f_earth;
+      s_.lp_acc_earth += dt / (T(p_.acc_lowpass_tau) + dt) * (f_earth - s_.lp_acc_earth);
+      acc_meas = R.transpose() * s_.lp_acc_earth + s_.bias_acc;
+    }
+    const Vec3T eps = acc_meas - (R.transpose() * g_up + s_.bias_acc);
     const Mat3<T> H = R.transpose() * skew(g_up);
     bool inflated = false;
     s_.nis_acc = measurementUpdate(eps, H, 2, nullptr, c_.acc_n2 / dt, &inflated);
@@ -566,7 +671,7 @@ void Ekf21<T>::updateBatch(const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<
       out.quat[4 * i + 2] = q.y();
       out.quat[4 * i + 3] = q.z();
     }
-    if (!out.euler_deg.empty()) put3(out.euler_deg, i, Vec3T(eulerRad() * (T(180) / std::numbers::pi_v<T>)));
+    if (!out.euler_deg.empty()) put3(out.euler_deg, i, Vec3T(eulerRad().unaryExpr([](T r) { return rad2deg(r); })));
     put3(out.rate_body, i, s_.rate_body);
     put3(out.lin_acc_body, i, s_.lin_acc_body);
     put3(out.field_body, i, s_.field_body);

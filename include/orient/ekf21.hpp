@@ -42,23 +42,23 @@ enum Flag : std::uint32_t {
 /// every sampling rate. Defaults: see docs/ekf21.md (and docs/accuracy.md for how they were chosen).
 struct Ekf21Params {
   // --- gyroscope, eq. (4), (21), (22) ---
-  double gyr_noise = 0.005;          ///< rad/s/√Hz: gyroscope white noise (plus unmodelled scale errors)
+  double gyr_noise = 0.01;           ///< rad/s/√Hz: gyroscope white noise plus unmodelled scale errors (tuned, docs/accuracy.md)
   double gyr_bias_rw = 2e-5;         ///< rad/s/√s: random-walk density of the bias, v_xg in eq. (22)
   double gyr_bias_lambda = 0.0;      ///< 1/s: correlation factor λ_xg of eq. (4); 0 = pure random walk
   double gyr_bias_sigma0 = 0.01;     ///< rad/s: initial std of the gyroscope bias (no still window)
   double gyr_range = 0.0;            ///< rad/s: full-scale range; 0 = unknown (no saturation check)
   double gyr_saturated_noise = 0.1;  ///< rad/s/√Hz: gyroscope noise used while an axis is at its range
   // --- accelerometer, eq. (5), (23), (24) ---
-  double acc_noise = 0.05;        ///< m/s²/√Hz: white noise plus linear acceleration allowance
-  double acc_bias_rw = 1e-5;      ///< m/s²/√s: random-walk density of the bias, v_xa in eq. (24)
+  double acc_noise = 0.5;         ///< m/s²/√Hz: white noise plus linear acceleration allowance (tuned)
+  double acc_bias_rw = 0.0;       ///< m/s²/√s: random-walk density of the bias, v_xa in eq. (24); 0 with sigma0 0 = state frozen
   double acc_bias_lambda = 0.0;   ///< 1/s: correlation factor λ_xa of eq. (5)
-  double acc_bias_sigma0 = 0.05;  ///< m/s²: initial std of the accelerometer bias
+  double acc_bias_sigma0 = 0.0;   ///< m/s²: initial std of the accelerometer bias (0: x_a frozen at 0, docs/accuracy.md)
   double gravity = 9.81;          ///< m/s²: local gravity |g_n|
   // --- magnetometer, eq. (6), (7), (25), (26) ---
-  double mag_noise = 0.3;        ///< µT/√Hz: white noise plus small disturbances
+  double mag_noise = 3.0;        ///< µT/√Hz: white noise plus indoor field inhomogeneity (tuned)
   double mag_bias_rw = 0.01;     ///< µT/√s: random-walk density of x_m, v_xm in eq. (26)
   double mag_bias_lambda = 0.0;  ///< 1/s: correlation factor λ_xm of eq. (6)
-  double mag_bias_sigma0 = 2.0;  ///< µT: initial std of x_m (hard iron left after calibration)
+  double mag_bias_sigma0 = 1.0;  ///< µT: initial std of x_m (hard iron left after calibration)
   double gamma = 0.0;            ///< weakening factor Γ of eq. (6) (only Γ·|m_n| is observable)
   double dip_deg = std::numeric_limits<double>::quiet_NaN();     ///< δ of eq. (7); NaN: estimate
   double field_norm = std::numeric_limits<double>::quiet_NaN();  ///< µT, |m_n|; NaN: estimate
@@ -67,6 +67,10 @@ struct Ekf21Params {
   double inflation_gate = 11.34;     ///< NIS above which S is inflated (χ²(3) 99 % quantile)
   // --- additions beyond the paper (docs/ekf21.md says why) ---
   bool mag_heading_only = true;      ///< magnetometer corrects heading (and x_m) only, never tilt
+  /// s: time constant of a first-order low-pass of the specific force in the earth frame (rotated with
+  /// the current estimate) before the accelerometer update; linear acceleration, whose earth-frame
+  /// mean is Δv/T, is averaged out. 0 = raw samples (the paper).
+  double acc_lowpass_tau = 1.5;
   bool rest_detection = true;        ///< zero-rate updates while the sensor is still
   double rest_gyr_threshold = 0.03;  ///< rad/s: |ω| below this for a sample to count as still
   double rest_acc_threshold = 0.3;   ///< m/s²: |f - mean f| below this for a sample to count as still
@@ -76,8 +80,8 @@ struct Ekf21Params {
   double mag_norm_tolerance = 0.05;  ///< relative deviation of |m - x_m| from |m_n| accepted (or 3σ of x_m)
   double mag_dip_tolerance_deg = 5.0;  ///< deviation of the dip from δ still accepted, degrees
   double mag_ref_rw = 0.002;        ///< µT/√s: random walk of the earth field m_n (m_N, m_U states)
-  double mag_accept_time = 30.0;    ///< s: a field off its reference this long becomes the new reference
-  double mag_recovery_time = 1.0;      ///< s: after a disturbance, the field must be back this long
+  double mag_accept_time = 120.0;   ///< s: a field off its reference this long becomes the new reference
+  double mag_recovery_time = 0.3;      ///< s: after a disturbance, the field must be back this long
   // --- initialisation, §3.8 ---
   double init_window = 1.0;              ///< s: length of the still window used for initialisation
   double init_max_wait = 10.0;           ///< s: give up waiting for a still window after this long
@@ -124,6 +128,7 @@ struct Ekf21State {
   T rest_time = T(0);
   Vec3<T> rest_acc_ref = Vec3<T>::Zero();
   Vec3<T> lp_gyr = Vec3<T>::Zero(), lp_acc = Vec3<T>::Zero();  ///< low-passed samples (still tests)
+  Vec3<T> lp_acc_earth = Vec3<T>::Zero();  ///< low-passed specific force, ENU (acc_lowpass_tau); 0 = unset
   bool lp_started = false;
   std::uint32_t flags = 0;    ///< flags of the last sample
   std::uint64_t samples = 0;  ///< samples processed (including rejected)

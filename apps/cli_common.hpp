@@ -1,0 +1,228 @@
+// orient CLI — shared option handling for the subcommands: filter selection and parameters, IMU input
+// (CSV file, CSV on stdin, BROAD HDF5), the estimate output (CSV / JSON lines to a file written
+// atomically, or to stdout), and messages.
+//
+// A subcommand lives in its own apps/cmd_xxx.cpp with a `void registerXxx(CLI::App& app)` that adds
+// the subcommand and its callback; orient_main.cpp calls it. Callbacks report problems by throwing
+// orient::Error subclasses (UsageError → exit 2, DataError → 3, IoError → 4); main() prints
+// "orient: error: <what()>" and exits with Error::exit_code().
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <ostream>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "orient/calibration.hpp"
+#include "orient/ekf21.hpp"
+#include "orient/io.hpp"
+#include "orient/madgwick.hpp"
+#include "orient/mahony.hpp"
+#include "orient/rotation.hpp"
+
+namespace orient::cli {
+
+// ---- subcommand registration (one per apps/cmd_*.cpp) ---------------------------------------------
+void registerRun(CLI::App& app);
+void registerSimulate(CLI::App& app);
+void registerParams(CLI::App& app);
+void registerCalibrate(CLI::App& app);  // cmd_calibrate.cpp
+/// Load a calibration JSON for --calibration (cmd_calibrate.cpp): IoError (exit 4) when the file is
+/// missing, exit 3 with the library's message when it is not a valid calibration.
+Calibration loadCalibrationFile(const std::string& path);
+
+// ---- messages ---------------------------------------------------------------------------------------
+/// "orient: warning: MSG" on stderr.
+void warn(const std::string& msg);
+/// True when stderr is a terminal.
+bool stderrIsTty();
+
+// ---- parsing helpers ----------------------------------------------------------------------------------
+/// Parse "a,b,c,..." into exactly n finite doubles; throws UsageError naming `what` otherwise.
+std::vector<double> parseDoubleList(std::string_view text, std::size_t n, std::string_view what);
+/// Parse "w,x,y,z" (normalised; must have a norm within 1 % of 1... any non-zero norm is accepted and
+/// normalised). Throws UsageError.
+Quat<double> parseQuatWxyz(std::string_view text, std::string_view what);
+
+// ---- remap -------------------------------------------------------------------------------------------
+/// Signed axis permutation: v_new[i] = sign[i] · v_old[axis[i]], applied to gyr, acc and mag alike.
+struct Remap {
+  std::array<int, 3> axis{0, 1, 2};
+  std::array<double, 3> sign{1, 1, 1};
+  [[nodiscard]] bool identity() const noexcept;
+  [[nodiscard]] int determinant() const noexcept;  ///< +1 rotation, -1 reflection
+  [[nodiscard]] Vec3<double> apply(const Vec3<double>& v) const noexcept {
+    return Vec3<double>(sign[0] * v(axis[0]), sign[1] * v(axis[1]), sign[2] * v(axis[2]));
+  }
+};
+/// Parse "x,-z,y": each output axis is a signed input axis; every axis exactly once. UsageError.
+Remap parseRemap(std::string_view spec);
+
+// ---- filter selection -------------------------------------------------------------------------------
+enum class FilterKind { Ekf21, Madgwick, Mahony };
+
+/// Options as given on the command line (filled by CLI11).
+struct FilterOptions {
+  std::string filter = "ekf21";
+  std::string params_file;
+  std::vector<std::string> sets;
+  std::string frame;  ///< "" = the params' frame (ENU by default)
+  std::string q0;     ///< "" = initialise from the data
+};
+/// Adds --filter, --params, --set, --frame, --q0.
+void addFilterOptions(CLI::App& app, FilterOptions& o);
+
+/// Resolved filter configuration.
+struct FilterConfig {
+  FilterKind kind = FilterKind::Ekf21;
+  Ekf21Params ekf21;
+  MadgwickParams madgwick;
+  MahonyParams mahony;
+  Frame frame = Frame::ENU;
+  std::optional<Quat<double>> q0;  ///< sensor-to-earth in `frame`
+};
+/// Apply --params (file first), then every --set in order, then --frame. Throws UsageError / IoError.
+FilterConfig resolveFilter(const FilterOptions& o);
+FilterKind parseFilterKind(std::string_view s);
+[[nodiscard]] const char* filterName(FilterKind k) noexcept;
+
+/// The output columns of `orient run`, in order (t, qw..qz, roll_deg.., wx.., lax.., fx.., bgx..,
+/// bax.., bmx.., flags).
+const std::vector<std::string>& estimateColumns();
+inline constexpr std::size_t kNumEstimateColumns = 27;
+
+/// One of the three filters behind a common per-sample interface producing output rows.
+class Estimator {
+ public:
+  explicit Estimator(const FilterConfig& cfg);
+  /// Feed one sample (SI, body frame); dt in s (0 for the first). Returns the row's flags.
+  std::uint32_t update(const ImuSample& s, double dt);
+  /// A sample skipped without calling the filter: flags = kFlagRejected plus the sticky bits.
+  std::uint32_t skip(bool has_mag);
+  /// Fill row[1..26] (everything but t) with the current estimate and `flags`.
+  void fillRow(std::span<double, kNumEstimateColumns> row, std::uint32_t flags) const;
+  [[nodiscard]] FilterKind kind() const noexcept { return cfg_.kind; }
+
+ private:
+  FilterConfig cfg_;
+  std::unique_ptr<Ekf21d> ekf_;
+  std::unique_ptr<Madgwick<double>> madgwick_;
+  std::unique_ptr<Mahony<double>> mahony_;
+  Vec3<double> last_gyr_ = Vec3<double>::Zero();
+  std::uint32_t last_flags_ = kFlagInitialising;
+};
+
+// ---- input -------------------------------------------------------------------------------------------
+/// Input options as given on the command line.
+struct InputOptions {
+  std::string columns;
+  std::string gyr_unit = "rad/s", acc_unit = "m/s2", mag_unit = "uT", time_unit = "s";
+  double rate_hz = 0;  ///< 0 = use the time column
+  std::string delimiter = "auto";
+  std::string remap;
+  bool no_mag = false;
+};
+/// Adds --columns, --gyr-unit, --acc-unit, --mag-unit, --time-unit, --rate, --delimiter, --remap, --no-mag.
+void addInputOptions(CLI::App& app, InputOptions& o);
+/// Convert to the reader's options (throws UsageError).
+CsvReadOptions toCsvOptions(const InputOptions& o);
+
+/// A stream of IMU samples (SI units, remapped) from a CSV file, CSV on stdin, or a BROAD HDF5 file.
+class SampleSource {
+ public:
+  virtual ~SampleSource() = default;
+  /// Next sample (remap and --no-mag applied); false at the end. Throws DataError / IoError.
+  bool next(ImuSample& s);
+  /// 1-based line (CSV) or sample number (HDF5) of the sample last returned.
+  [[nodiscard]] virtual std::size_t location() const = 0;
+  /// "line" or "sample": what location() counts.
+  [[nodiscard]] virtual const char* locationKind() const { return "line"; }
+  [[nodiscard]] virtual bool hasMag() const = 0;
+  /// Fraction of the input consumed (estimate), or < 0 when unknown (stdin).
+  [[nodiscard]] virtual double progress() const { return -1.0; }
+  /// Input size in bytes (0 when unknown).
+  [[nodiscard]] virtual std::uint64_t sizeBytes() const { return 0; }
+  /// True for stdin: rows should be written (and flushed) as soon as they are computed.
+  [[nodiscard]] virtual bool live() const { return false; }
+  [[nodiscard]] const std::string& name() const { return name_; }
+  /// "FILE:LINE" / "FILE: sample N" for messages about the last sample.
+  [[nodiscard]] std::string where() const;
+  /// A DataError at the last sample (exit 3).
+  [[nodiscard]] DataError errorHere(const std::string& message) const;
+
+ protected:
+  virtual bool nextRaw(ImuSample& s) = 0;
+  std::string name_;
+  Remap remap_;
+  bool no_mag_ = false;
+
+  friend std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOptions& o);
+};
+/// Open `path` ("-" = CSV on stdin; HDF5 recognised by extension .h5/.hdf5/.he5 or its signature).
+std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOptions& o);
+/// True when the file starts with the HDF5 signature.
+bool hasHdf5Signature(const std::string& path);
+
+// ---- output ------------------------------------------------------------------------------------------
+struct OutputOptions {
+  std::string path;  ///< "" or "-" = stdout
+  std::string format = "csv";
+  std::size_t every = 1;
+};
+/// Adds -o/--output, --format, --every.
+void addOutputOptions(CLI::App& app, OutputOptions& o);
+
+/// An output file written under a temporary name in the same directory and renamed onto `path` by
+/// commit(); destroyed without commit() (an error, a signal), the temporary is removed. "" / "-" is
+/// standard output (no temporary).
+class OutputTarget {
+ public:
+  explicit OutputTarget(const std::string& path);
+  ~OutputTarget();
+  OutputTarget(const OutputTarget&) = delete;
+  OutputTarget& operator=(const OutputTarget&) = delete;
+  std::ostream& stream();
+  /// Flush, close, rename. Throws IoError.
+  void commit();
+  [[nodiscard]] const std::string& name() const { return name_; }
+  [[nodiscard]] bool isStdout() const { return to_stdout_; }
+
+ private:
+  std::string path_, tmp_, name_;
+  bool to_stdout_ = false;
+  bool committed_ = false;
+  std::unique_ptr<char[]> buf_;
+  std::ofstream file_;
+};
+
+/// Writer of `columns` in the chosen format on `target`.
+std::unique_ptr<RowWriter> makeWriter(const OutputOptions& o, OutputTarget& target,
+                                      std::vector<std::string> columns, bool flush_each_row);
+
+// ---- progress ---------------------------------------------------------------------------------------
+/// A progress bar on stderr, shown only when stderr is a terminal, after the run has taken 1 s;
+/// redrawn at most 5 times a second.
+class Progress {
+ public:
+  explicit Progress(bool enabled);
+  ~Progress();
+  /// fraction < 0: unknown (shows the count only).
+  void update(double fraction, std::uint64_t samples);
+  /// Erase the bar.
+  void finish();
+
+ private:
+  bool enabled_;
+  bool shown_ = false;
+  std::chrono::steady_clock::time_point start_, last_;
+  std::uint64_t calls_ = 0;
+};
+
+}  // namespace orient::cli

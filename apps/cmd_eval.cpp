@@ -1,0 +1,166 @@
+// orient eval — score orientation estimates against a reference (BROAD metrics, docs/accuracy.md):
+//   orient eval ESTIMATE.csv REFERENCE        (REFERENCE: a BROAD .hdf5 or an orientation CSV)
+//   orient eval --dataset DIR [--filter ...] [--params/--set ...] [--json OUT] [--csv OUT] [--series DIR]
+#include <fmt/core.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+
+#include "cli_common.hpp"
+#include "orient/evaluate.hpp"
+
+namespace orient::cli {
+
+void registerEval(CLI::App& app);
+
+namespace {
+
+struct EvalCliOptions {
+  std::string estimate, reference, dataset;
+  FilterOptions filter;
+  std::string json, csv, series;
+  std::vector<std::string> trials;
+  unsigned threads = 0;
+  bool no_mag = false;
+  bool quiet = false;
+};
+
+void writeTextFile(const std::string& path, const std::string& text) {
+  if (path == "-") {
+    std::cout << text;
+    return;
+  }
+  std::ofstream f(path);
+  if (!f) throw IoError(path, "cannot open for writing");
+  f << text;
+  if (!f) throw IoError(path, "write failed");
+}
+
+orient::FilterConfig toLibConfig(const FilterConfig& c, bool no_mag) {
+  orient::FilterConfig r;
+  switch (c.kind) {
+    case FilterKind::Ekf21:
+      r.kind = orient::FilterKind::Ekf21;
+      break;
+    case FilterKind::Madgwick:
+      r.kind = orient::FilterKind::Madgwick;
+      break;
+    case FilterKind::Mahony:
+      r.kind = orient::FilterKind::Mahony;
+      break;
+  }
+  r.ekf = c.ekf21;
+  r.madgwick = c.madgwick;
+  r.mahony = c.mahony;
+  r.use_mag = !no_mag;
+  return r;
+}
+
+void evalFiles(const EvalCliOptions& o) {
+  if (o.estimate.empty() || o.reference.empty()) {
+    throw UsageError("eval: give ESTIMATE.csv REFERENCE, or --dataset DIR");
+  }
+  const OrientationSeries est = readOrientationCsv(o.estimate);
+  const OrientationSeries ref = readReference(o.reference);
+  std::vector<std::uint8_t> mask;
+  const ErrorSeries e = compareSeries(est, ref, &mask);
+  const Rmse r = rmse(e, std::span<const std::uint8_t>(mask));
+  fmt::print("{:<12} {:>9} {:>9} {:>9} {:>8}\n", "", "total", "heading", "incl.", "n");
+  fmt::print("{:<12} {:9.3f} {:9.3f} {:9.3f} {:8}\n", "RMSE [deg]", r.total_deg, r.heading_deg,
+             r.inclination_deg, r.n);
+  if (!o.json.empty()) {
+    writeTextFile(
+        o.json,
+        fmt::format("{{\"total_deg\": {}, \"heading_deg\": {}, \"inclination_deg\": {}, \"n\": {}}}\n",
+                    r.total_deg, r.heading_deg, r.inclination_deg, r.n));
+  }
+  if (!o.series.empty()) {
+    std::ofstream f(o.series);
+    if (!f) throw IoError(o.series, "cannot open for writing");
+    f << "row,total_deg,heading_deg,inclination_deg,scored\n";
+    for (std::size_t i = 0; i < e.size(); ++i) {
+      f << fmt::format("{},{:.5f},{:.5f},{:.5f},{}\n", i, e.total_deg[i], e.heading_deg[i],
+                       e.inclination_deg[i], mask[i] ? 1 : 0);
+    }
+  }
+}
+
+void evalDataset(const EvalCliOptions& o) {
+  if (!o.estimate.empty()) throw UsageError("eval: --dataset takes no positional arguments");
+  const FilterConfig fc = resolveFilter(o.filter);
+  if (fc.q0) warn("eval: --q0 is ignored with --dataset (every trial initialises from its data)");
+  const orient::FilterConfig cfg = toLibConfig(fc, o.no_mag);
+  const BroadDataset ds = loadBroadDataset(o.dataset, o.trials);
+  if (ds.trials.empty()) throw DataError(o.dataset, "no trial file of trials.json found in this folder");
+  EvalOptions eo;
+  eo.threads = o.threads;
+  eo.keep_series = !o.series.empty();
+  const DatasetEvaluation ev = evaluateDataset(ds, cfg, eo);
+  if (!o.quiet) {
+    std::cout << fmt::format("filter {}: {} trials ({} listed trials absent), mean RMSE in degrees\n",
+                             filterName(cfg.kind), ev.trials.size(), ev.missing.size());
+    std::cout << formatEvaluationTable(ev);
+    std::cout.flush();
+  }
+  if (!o.json.empty()) writeTextFile(o.json, evaluationJson(ev, filterName(cfg.kind)) + "\n");
+  if (!o.csv.empty()) {
+    if (o.csv == "-") {
+      writeEvaluationCsv(ev, std::cout);
+    } else {
+      std::ofstream f(o.csv);
+      if (!f) throw IoError(o.csv, "cannot open for writing");
+      writeEvaluationCsv(ev, f);
+    }
+  }
+  if (!o.series.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(o.series, ec);
+    if (ec) throw IoError(o.series, "cannot create directory: " + ec.message());
+    for (const auto& t : ev.trials) {
+      const std::string path = (std::filesystem::path(o.series) / (t.name + "_errors.csv")).string();
+      std::ofstream f(path);
+      if (!f) throw IoError(path, "cannot open for writing");
+      writeErrorSeriesCsv(t, f);
+    }
+  }
+}
+
+}  // namespace
+
+void registerEval(CLI::App& app) {
+  auto o = std::make_shared<EvalCliOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "eval",
+      "Score orientations against a reference (BROAD metrics: total/heading/inclination RMSE in degrees over "
+      "the movement phase): `eval ESTIMATE.csv REFERENCE` or `eval --dataset DIR`");
+  sub->add_option("estimate", o->estimate,
+                  "Estimate CSV (orient run output: t,qw,qx,qy,qz or roll/pitch/yaw_deg)");
+  sub->add_option("reference", o->reference,
+                  "Reference: a BROAD .hdf5 trial (opt_quat, movement) or a CSV with qw,qx,qy,qz or "
+                  "roll_deg,pitch_deg,yaw_deg (rows paired by index, or by nearest t)");
+  sub->add_option("--dataset", o->dataset,
+                  "BROAD-layout folder (trials.json + <trial>.hdf5): run the filter on every trial present");
+  addFilterOptions(*sub, o->filter);
+  sub->add_option("--trials", o->trials, "Only trials whose name starts with one of these (e.g. 29 31_)");
+  sub->add_option("--threads", o->threads, "Worker threads over trials (0 = all cores)")->default_val(0);
+  sub->add_flag("--no-mag", o->no_mag, "6D: run the filters without the magnetometer");
+  sub->add_option("--json", o->json, "Write the scores as JSON to this file ('-' = stdout)");
+  sub->add_option("--csv", o->csv,
+                  "Write the scores as CSV (kind,name,total_deg,...) to this file ('-' = stdout)");
+  sub->add_option(
+      "--series", o->series,
+      "Error series: with --dataset a folder receiving <trial>_errors.csv (t,total_deg,heading_deg,"
+      "inclination_deg,movement); otherwise one CSV file");
+  sub->add_flag("-q,--quiet", o->quiet, "No table on stdout");
+  sub->callback([o] {
+    if (o->dataset.empty()) {
+      evalFiles(*o);
+    } else {
+      evalDataset(*o);
+    }
+  });
+}
+
+}  // namespace orient::cli

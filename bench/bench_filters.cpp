@@ -1,0 +1,161 @@
+// orient-bench: time per sample of the filters over a realistic simulated recording.
+//
+// The recording (simScenario("brisk"): 120 s at 100 Hz, motion up to 150 °/s with rests, gyroscope
+// bias, hard-iron offset) is simulated once, before any timing, and converted to the filter's
+// scalar type. In the per-sample benchmarks one iteration is one sample: the loop cycles through
+// the recording, and at the end of each pass the filter is reset so that every pass sees the same
+// recording from its start (initialisation included), as a real run would. The reported time is
+// therefore the mean cost of one sample. The batch benchmark runs updateBatch() over the whole
+// recording per iteration and reports the counter ns_per_sample (CPU time per sample; also
+// wall_ns_per_sample). On a loaded machine compare the CPU column, not the wall-clock one.
+//
+// Usage: orient-bench [--benchmark_filter=REGEX] [--benchmark_format=json]
+//        [--benchmark_repetitions=5 --benchmark_report_aggregates_only=true]
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <cstdint>
+#include <ctime>
+#include <vector>
+
+#include "orient/ekf21.hpp"
+#include "orient/madgwick.hpp"
+#include "orient/mahony.hpp"
+#include "orient/simulate.hpp"
+
+namespace {
+
+using namespace orient;
+
+/// The recording in the filter's scalar type, plus flat row-major copies for the batch call.
+template <typename T>
+struct Recording {
+  std::vector<Vec3<T>> gyr, acc, mag;
+  std::vector<T> gyr_flat, acc_flat, mag_flat;
+  T dt = T(0);
+  std::size_t size() const { return gyr.size(); }
+};
+
+const SimResult& simulation() {
+  static const SimResult sim = simulate(simScenario("brisk"));
+  return sim;
+}
+
+template <typename T>
+const Recording<T>& recording() {
+  static const Recording<T> rec = [] {
+    const SimResult& sim = simulation();
+    Recording<T> r;
+    r.dt = T(1.0 / sim.config.rate_hz);
+    for (const SimSample& s : sim.imu) {
+      r.gyr.push_back(s.gyr_body.cast<T>());
+      r.acc.push_back(s.acc_body.cast<T>());
+      r.mag.push_back(s.mag_body.cast<T>());
+      for (int k = 0; k < 3; ++k) {
+        r.gyr_flat.push_back(T(s.gyr_body(k)));
+        r.acc_flat.push_back(T(s.acc_body(k)));
+        r.mag_flat.push_back(T(s.mag_body(k)));
+      }
+    }
+    return r;
+  }();
+  return rec;
+}
+
+/// CPU time of the calling thread, ns.
+double threadCpuNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) * 1e9 + double(ts.tv_nsec);
+}
+
+template <typename T>
+void setSampleCounters(benchmark::State& state) {
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+  state.SetLabel(std::to_string(recording<T>().size()) + " samples/pass");
+}
+
+template <typename T, bool kMag>
+void BM_Ekf21Update(benchmark::State& state) {
+  const Recording<T>& rec = recording<T>();
+  Ekf21<T> f;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    std::uint32_t flags;
+    if constexpr (kMag) {
+      flags = f.update(rec.gyr[i], rec.acc[i], rec.mag[i], rec.dt);
+    } else {
+      flags = f.update(rec.gyr[i], rec.acc[i], rec.dt);
+    }
+    benchmark::DoNotOptimize(flags);
+    if (++i == rec.size()) {
+      i = 0;
+      f.reset();
+    }
+  }
+  benchmark::DoNotOptimize(f.quaternion());
+  setSampleCounters<T>(state);
+}
+
+template <typename Filter, typename T>
+void BM_Baseline9d(benchmark::State& state) {
+  const Recording<T>& rec = recording<T>();
+  Filter f;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    f.update(rec.gyr[i], rec.acc[i], rec.mag[i], rec.dt);
+    benchmark::DoNotOptimize(f);
+    if (++i == rec.size()) {
+      i = 0;
+      f.reset();
+    }
+  }
+  benchmark::DoNotOptimize(f.quaternion());
+  setSampleCounters<T>(state);
+}
+
+template <typename T>
+void BM_Ekf21Batch(benchmark::State& state) {
+  const Recording<T>& rec = recording<T>();
+  const std::size_t n = rec.size();
+  std::vector<T> quat(4 * n);
+  std::vector<std::uint32_t> flags(n);
+  Ekf21BatchInput<T> in;
+  in.gyr_body = rec.gyr_flat;
+  in.acc_body = rec.acc_flat;
+  in.mag_body = rec.mag_flat;
+  in.dt = rec.dt;
+  Ekf21BatchOutput<T> out;
+  out.quat = quat;
+  out.flags = flags;
+  const auto t0 = std::chrono::steady_clock::now();
+  const double cpu0 = threadCpuNs();
+  for (auto _ : state) {
+    Ekf21<T> f;
+    f.updateBatch(in, out);
+    benchmark::DoNotOptimize(quat.data());
+    benchmark::ClobberMemory();
+  }
+  const double cpu = threadCpuNs() - cpu0;
+  const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+  const double samples = double(n) * double(state.iterations());
+  // CPU time per sample (comparable with the CPU column of the per-sample benchmarks) and wall time.
+  state.counters["ns_per_sample"] = benchmark::Counter(cpu / samples);
+  state.counters["wall_ns_per_sample"] = benchmark::Counter(ns / samples);
+  state.SetItemsProcessed(static_cast<std::int64_t>(samples));
+  state.SetLabel(std::to_string(n) + " samples/iteration");
+}
+
+}  // namespace
+
+BENCHMARK(BM_Ekf21Update<double, true>)->Name("ekf21/update9d/double");
+BENCHMARK(BM_Ekf21Update<float, true>)->Name("ekf21/update9d/float");
+BENCHMARK(BM_Ekf21Update<double, false>)->Name("ekf21/update6d/double");
+BENCHMARK(BM_Ekf21Update<float, false>)->Name("ekf21/update6d/float");
+BENCHMARK(BM_Baseline9d<Madgwick<float>, float>)->Name("madgwick/update9d/float");
+BENCHMARK(BM_Baseline9d<Mahony<float>, float>)->Name("mahony/update9d/float");
+BENCHMARK(BM_Baseline9d<Madgwick<double>, double>)->Name("madgwick/update9d/double");
+BENCHMARK(BM_Baseline9d<Mahony<double>, double>)->Name("mahony/update9d/double");
+BENCHMARK(BM_Ekf21Batch<double>)->Name("ekf21/batch/double")->Unit(benchmark::kMillisecond);
+
+BENCHMARK_MAIN();

@@ -1,0 +1,410 @@
+// orient — filter evaluation on BROAD-layout datasets and orientation files (see evaluate.hpp).
+#include "orient/evaluate.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <ostream>
+#include <sstream>
+#include <thread>
+
+namespace orient {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+std::string lower(std::string_view s) {
+  std::string r(s);
+  for (char& c : r) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return r;
+}
+
+std::string trim(std::string_view s) {
+  std::size_t a = 0, b = s.size();
+  while (a < b && (std::isspace(static_cast<unsigned char>(s[a])) || s[a] == '"')) ++a;
+  while (b > a && (std::isspace(static_cast<unsigned char>(s[b - 1])) || s[b - 1] == '"')) --b;
+  return std::string(s.substr(a, b - a));
+}
+
+std::vector<std::string> splitLine(const std::string& line, char delim) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t p = line.find(delim, start);
+    out.push_back(trim(std::string_view(line).substr(start, p == std::string::npos ? std::string::npos : p - start)));
+    if (p == std::string::npos) break;
+    start = p + 1;
+  }
+  return out;
+}
+
+double parseNumber(const std::string& s, const std::string& file, std::size_t line, std::size_t col,
+                   const std::string& name) {
+  const std::string l = lower(s);
+  if (l == "nan" || l.empty()) return kNaN;
+  char* end = nullptr;
+  const double v = std::strtod(s.c_str(), &end);
+  if (end == s.c_str() || *end != '\0') throw DataError(file, line, col, name, "not a number: '" + s + "'");
+  return v;
+}
+
+}  // namespace
+
+FilterKind parseFilterKind(std::string_view name) {
+  if (name == "ekf21") return FilterKind::Ekf21;
+  if (name == "madgwick") return FilterKind::Madgwick;
+  if (name == "mahony") return FilterKind::Mahony;
+  std::string msg = "unknown filter '";
+  msg.append(name).append("' (expected ekf21, madgwick or mahony)");
+  throw UsageError(msg);
+}
+
+std::string_view filterName(FilterKind kind) noexcept {
+  switch (kind) {
+    case FilterKind::Ekf21:
+      return "ekf21";
+    case FilterKind::Madgwick:
+      return "madgwick";
+    case FilterKind::Mahony:
+      return "mahony";
+  }
+  return "?";
+}
+
+std::vector<Quat<double>> runFilter(const FilterConfig& config, const BroadTrial& trial) {
+  if (!(trial.sampling_rate > 0.0)) throw DataError("<trial>", "sampling rate is not positive");
+  const double dt = 1.0 / trial.sampling_rate;
+  const std::size_t n = trial.size();
+  std::vector<Quat<double>> out(n);
+  auto run = [&](auto& filter) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3<double> g = trial.imu_gyr.row(static_cast<Eigen::Index>(i)).transpose();
+      const Vec3<double> a = trial.imu_acc.row(static_cast<Eigen::Index>(i)).transpose();
+      if (config.use_mag) {
+        const Vec3<double> m = trial.imu_mag.row(static_cast<Eigen::Index>(i)).transpose();
+        filter.update(g, a, m, dt);
+      } else {
+        filter.update(g, a, dt);
+      }
+      out[i] = filter.quaternion();
+    }
+  };
+  switch (config.kind) {
+    case FilterKind::Ekf21: {
+      Ekf21Params p = config.ekf;
+      p.frame = Frame::ENU;
+      Ekf21d f(p);
+      run(f);
+      break;
+    }
+    case FilterKind::Madgwick: {
+      Madgwick<double> f(config.madgwick);
+      run(f);
+      break;
+    }
+    case FilterKind::Mahony: {
+      Mahony<double> f(config.mahony);
+      run(f);
+      break;
+    }
+  }
+  return out;
+}
+
+TrialEvaluation evaluateTrial(const FilterConfig& config, const BroadTrial& trial, std::string name,
+                              bool keep_series) {
+  TrialEvaluation r;
+  r.name = std::move(name);
+  r.sampling_rate = trial.sampling_rate;
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<Quat<double>> est = runFilter(config, trial);
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::vector<Quat<double>> ref(trial.size());
+  for (std::size_t i = 0; i < ref.size(); ++i) {
+    const auto row = trial.opt_quat.row(static_cast<Eigen::Index>(i));
+    ref[i] = Quat<double>(row(0), row(1), row(2), row(3));
+  }
+  ErrorSeries s = computeErrors(est, ref);
+  r.rmse = rmse(s, std::span<const std::uint8_t>(trial.movement));
+  if (keep_series) {
+    r.errors = std::move(s);
+    r.movement = trial.movement;
+  }
+  return r;
+}
+
+BroadDataset loadBroadDataset(const std::filesystem::path& dir, std::span<const std::string> only) {
+  BroadDataset ds;
+  ds.dir = dir;
+  const std::filesystem::path tj = dir / "trials.json";
+  if (!std::filesystem::is_regular_file(tj)) throw IoError(tj.string(), "trials.json not found");
+  ds.structure = loadBroadTrials(tj);
+  for (const auto& entry : ds.structure.trials) {
+    const std::string& name = entry.first;  // (not a structured binding: clang 14 can't capture those)
+    if (!only.empty() &&
+        std::none_of(only.begin(), only.end(), [&](const std::string& p) { return name.rfind(p, 0) == 0; })) {
+      continue;
+    }
+    const std::filesystem::path f = dir / (name + ".hdf5");
+    if (!std::filesystem::is_regular_file(f)) {
+      ds.missing.push_back(name);
+      continue;
+    }
+    ds.trials.push_back(LoadedTrial{name, readBroad(f.string())});
+  }
+  return ds;
+}
+
+DatasetEvaluation evaluateDataset(const BroadDataset& ds, const FilterConfig& config, const EvalOptions& opt) {
+  DatasetEvaluation ev;
+  ev.missing = ds.missing;
+  ev.trials.resize(ds.trials.size());
+  unsigned nt = opt.threads ? opt.threads : std::max(1u, std::thread::hardware_concurrency());
+  nt = std::min<unsigned>(nt, static_cast<unsigned>(std::max<std::size_t>(1, ds.trials.size())));
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr error;
+  std::atomic<bool> failed{false};
+  auto worker = [&]() {
+    while (!failed.load()) {
+      const std::size_t i = next.fetch_add(1);
+      if (i >= ds.trials.size()) return;
+      try {
+        ev.trials[i] = evaluateTrial(config, ds.trials[i].data, ds.trials[i].name, opt.keep_series);
+      } catch (...) {
+        if (!failed.exchange(true)) error = std::current_exception();
+      }
+    }
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  if (nt <= 1) {
+    worker();
+  } else {
+    std::vector<std::thread> pool;
+    for (unsigned k = 0; k < nt; ++k) pool.emplace_back(worker);
+    for (auto& th : pool) th.join();
+  }
+  ev.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (error) std::rethrow_exception(error);
+  std::map<std::string, Rmse> per;
+  for (const auto& t : ev.trials) per[t.name] = t.rmse;
+  ev.groups = groupMeans(ds.structure, per);
+  for (const auto& g : ds.structure.groups) {
+    if (ev.groups.count(g)) ev.group_order.push_back(g);
+  }
+  return ev;
+}
+
+std::string formatEvaluationTable(const DatasetEvaluation& ev) {
+  std::string out;
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%-48s %6s %9s %9s %9s\n", "group / trial", "n", "total", "heading", "incl.");
+  out.append(buf);
+  for (const auto& g : ev.group_order) {
+    const GroupMean& m = ev.groups.at(g);
+    std::snprintf(buf, sizeof buf, "%-48s %6zu %9.3f %9.3f %9.3f\n", g.c_str(), m.count, m.total_deg,
+                  m.heading_deg, m.inclination_deg);
+    out.append(buf);
+  }
+  out.append("\n");
+  for (const auto& t : ev.trials) {
+    std::snprintf(buf, sizeof buf, "%-48s %6s %9.3f %9.3f %9.3f\n", t.name.c_str(), "", t.rmse.total_deg,
+                  t.rmse.heading_deg, t.rmse.inclination_deg);
+    out.append(buf);
+  }
+  if (!ev.missing.empty()) {
+    std::snprintf(buf, sizeof buf, "(%zu listed trials not found, skipped)\n", ev.missing.size());
+    out.append(buf);
+  }
+  return out;
+}
+
+std::string evaluationJson(const DatasetEvaluation& ev, std::string_view filter_name) {
+  nlohmann::ordered_json j;
+  j["filter"] = std::string(filter_name);
+  auto num = [](double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(); };
+  nlohmann::ordered_json groups = nlohmann::ordered_json::object();
+  for (const auto& g : ev.group_order) {
+    const GroupMean& m = ev.groups.at(g);
+    groups[g] = {{"total_deg", num(m.total_deg)},
+                 {"heading_deg", num(m.heading_deg)},
+                 {"inclination_deg", num(m.inclination_deg)},
+                 {"count", m.count}};
+  }
+  nlohmann::ordered_json trials = nlohmann::ordered_json::object();
+  for (const auto& t : ev.trials) {
+    trials[t.name] = {{"total_deg", num(t.rmse.total_deg)},
+                      {"heading_deg", num(t.rmse.heading_deg)},
+                      {"inclination_deg", num(t.rmse.inclination_deg)},
+                      {"n", t.rmse.n}};
+  }
+  j["groups"] = groups;
+  j["trials"] = trials;
+  j["missing"] = ev.missing;
+  return j.dump(2);
+}
+
+void writeEvaluationCsv(const DatasetEvaluation& ev, std::ostream& out) {
+  out << "kind,name,total_deg,heading_deg,inclination_deg,count\n";
+  char buf[512];
+  for (const auto& g : ev.group_order) {
+    const GroupMean& m = ev.groups.at(g);
+    std::snprintf(buf, sizeof buf, "group,%s,%.6f,%.6f,%.6f,%zu\n", g.c_str(), m.total_deg, m.heading_deg,
+                  m.inclination_deg, m.count);
+    out << buf;
+  }
+  for (const auto& t : ev.trials) {
+    std::snprintf(buf, sizeof buf, "trial,%s,%.6f,%.6f,%.6f,%zu\n", t.name.c_str(), t.rmse.total_deg,
+                  t.rmse.heading_deg, t.rmse.inclination_deg, t.rmse.n);
+    out << buf;
+  }
+}
+
+void writeErrorSeriesCsv(const TrialEvaluation& t, std::ostream& out) {
+  if (t.errors.size() == 0) throw UsageError("writeErrorSeriesCsv: no error series kept for " + t.name);
+  out << "t,total_deg,heading_deg,inclination_deg,movement\n";
+  char buf[160];
+  const double dt = t.sampling_rate > 0 ? 1.0 / t.sampling_rate : 0.0;
+  for (std::size_t i = 0; i < t.errors.size(); ++i) {
+    const int mv = i < t.movement.size() ? (t.movement[i] ? 1 : 0) : 1;
+    std::snprintf(buf, sizeof buf, "%.5f,%.5f,%.5f,%.5f,%d\n", static_cast<double>(i) * dt, t.errors.total_deg[i],
+                  t.errors.heading_deg[i], t.errors.inclination_deg[i], mv);
+    out << buf;
+  }
+}
+
+OrientationSeries readOrientationCsv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw IoError(path, std::filesystem::is_directory(path) ? "is a directory" : "cannot open file");
+  std::string line;
+  std::size_t lineno = 0;
+  std::vector<std::string> header;
+  char delim = ',';
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const std::string tl = trim(line);
+    if (tl.empty() || tl[0] == '#') continue;
+    const auto nc = std::count(line.begin(), line.end(), ',');
+    const auto ns = std::count(line.begin(), line.end(), ';');
+    const auto nt = std::count(line.begin(), line.end(), '\t');
+    delim = (ns > nc && ns >= nt) ? ';' : (nt > nc && nt > ns ? '\t' : ',');
+    header = splitLine(line, delim);
+    break;
+  }
+  if (header.empty()) throw DataError(path, "no header row");
+  auto find = [&](std::initializer_list<const char*> names) -> int {
+    for (const char* n : names) {
+      for (std::size_t i = 0; i < header.size(); ++i) {
+        if (lower(header[i]) == n) return static_cast<int>(i);
+      }
+    }
+    return -1;
+  };
+  const int it = find({"t", "time", "time_s"});
+  const int imv = find({"movement"});
+  int iq[4] = {find({"qw", "w"}), find({"qx", "x"}), find({"qy", "y"}), find({"qz", "z"})};
+  int ie[3] = {find({"roll_deg", "roll"}), find({"pitch_deg", "pitch"}), find({"yaw_deg", "yaw"})};
+  const bool quat = iq[0] >= 0 && iq[1] >= 0 && iq[2] >= 0 && iq[3] >= 0;
+  const bool euler = ie[0] >= 0 && ie[1] >= 0 && ie[2] >= 0;
+  if (!quat && !euler) {
+    throw DataError(path, 0, 0, "",
+                    "no orientation columns: expected qw,qx,qy,qz or roll_deg,pitch_deg,yaw_deg in the header");
+  }
+  OrientationSeries s;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const std::string tl = trim(line);
+    if (tl.empty() || tl[0] == '#') continue;
+    const std::vector<std::string> f = splitLine(line, delim);
+    auto get = [&](int i) {
+      if (i < 0 || static_cast<std::size_t>(i) >= f.size()) {
+        throw DataError(path, lineno, static_cast<std::size_t>(i + 1), i >= 0 ? header[i] : "", "missing field");
+      }
+      return parseNumber(f[i], path, lineno, static_cast<std::size_t>(i + 1), header[i]);
+    };
+    if (it >= 0) s.t.push_back(get(it));
+    if (imv >= 0) s.mask.push_back(get(imv) != 0.0 ? 1 : 0);
+    if (quat) {
+      Quat<double> q(get(iq[0]), get(iq[1]), get(iq[2]), get(iq[3]));
+      if (q.coeffs().allFinite() && q.norm() > 0) q.normalize();
+      s.q.push_back(q);
+    } else {
+      const double d = std::numbers::pi / 180.0;
+      const double r = get(ie[0]) * d, p = get(ie[1]) * d, y = get(ie[2]) * d;
+      if (std::isfinite(r) && std::isfinite(p) && std::isfinite(y)) {
+        s.q.push_back(eulerToQuat(r, p, y));
+      } else {
+        s.q.push_back(Quat<double>(kNaN, kNaN, kNaN, kNaN));
+      }
+    }
+  }
+  return s;
+}
+
+OrientationSeries readReference(const std::string& path) {
+  std::string ext = lower(std::filesystem::path(path).extension().string());
+  if (ext == ".hdf5" || ext == ".h5") {
+    const BroadTrial tr = readBroad(path);
+    OrientationSeries s;
+    s.t.resize(tr.size());
+    s.q.resize(tr.size());
+    for (std::size_t i = 0; i < tr.size(); ++i) {
+      s.t[i] = static_cast<double>(i) / tr.sampling_rate;
+      const auto row = tr.opt_quat.row(static_cast<Eigen::Index>(i));
+      s.q[i] = Quat<double>(row(0), row(1), row(2), row(3));
+    }
+    s.mask = tr.movement;
+    return s;
+  }
+  return readOrientationCsv(path);
+}
+
+ErrorSeries compareSeries(const OrientationSeries& est, const OrientationSeries& ref,
+                          std::vector<std::uint8_t>* mask_out) {
+  const std::size_t n = est.q.size();
+  std::vector<Quat<double>> paired(n, Quat<double>(kNaN, kNaN, kNaN, kNaN));
+  std::vector<std::uint8_t> mask(n, 1);
+  if (n == ref.q.size()) {
+    paired = ref.q;
+    if (!ref.mask.empty()) mask = ref.mask;
+  } else {
+    if (est.t.size() != n || ref.t.size() != ref.q.size() || ref.q.empty()) {
+      throw DataError("<compare>", "estimate has " + std::to_string(n) + " rows and the reference " +
+                                       std::to_string(ref.q.size()) +
+                                       ": pairing by time needs a t column in both");
+    }
+    // Nearest reference sample in time (reference times non-decreasing).
+    const double span_pad = ref.q.size() > 1 ? (ref.t.back() - ref.t.front()) / double(ref.q.size() - 1) : 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const double ti = est.t[i];
+      auto it = std::lower_bound(ref.t.begin(), ref.t.end(), ti);
+      std::size_t k;
+      if (it == ref.t.end()) {
+        k = ref.t.size() - 1;
+      } else {
+        k = static_cast<std::size_t>(it - ref.t.begin());
+        if (k > 0 && std::abs(ref.t[k - 1] - ti) <= std::abs(ref.t[k] - ti)) --k;
+      }
+      if (std::abs(ref.t[k] - ti) > span_pad + 1e-9) {
+        mask[i] = 0;
+        continue;
+      }
+      paired[i] = ref.q[k];
+      mask[i] = ref.mask.empty() ? 1 : ref.mask[k];
+    }
+  }
+  if (!est.mask.empty() && est.mask.size() == n) {
+    for (std::size_t i = 0; i < n; ++i) mask[i] = mask[i] && est.mask[i];
+  }
+  if (mask_out) *mask_out = std::move(mask);
+  return computeErrors(est.q, paired);
+}
+
+}  // namespace orient
