@@ -30,7 +30,7 @@ PARAMS = {
     "acc_noise": (0.5, 1e-3, 10.0),          # m/s^2/sqrt(Hz)
     "mag_noise": (3.0, 1e-2, 100.0),         # uT/sqrt(Hz)
     "acc_lowpass_tau": (1.5, 0.0, 20.0),     # s
-    "mag_bias_sigma0": (1.0, 0.0, 50.0),     # uT
+    "mag_bias_sigma0": (2.0, 0.0, 50.0),     # uT
     "mag_recovery_time": (0.3, 0.0, 10.0),   # s
 }
 FACTORS = (0.5, 0.7, 1.4, 2.0)

@@ -245,7 +245,12 @@ namespace {
 // Cholesky factor L (lower) of a symmetric 3×3 matrix S = L Lᵀ, reading the lower triangle only.
 // Returns false (L undefined) unless S is positive definite with finite entries.
 template <typename T>
-bool cholesky3(const Mat3<T>& S, Mat3<T>* L) {
+struct Chol3 {
+  T l00, l10, l11, l20, l21, l22;
+};
+
+template <typename T>
+bool cholesky3(const Mat3<T>& S, Chol3<T>* L) {
   const T d0 = S(0, 0);
   if (!(d0 > T(0)) || !std::isfinite(d0)) return false;
   const T l00 = std::sqrt(d0);
@@ -256,8 +261,17 @@ bool cholesky3(const Mat3<T>& S, Mat3<T>* L) {
   const T l21 = (S(2, 1) - l20 * l10) / l11;
   const T d2 = S(2, 2) - l20 * l20 - l21 * l21;
   if (!(d2 > T(0)) || !std::isfinite(d2)) return false;
-  *L << l00, T(0), T(0), l10, l11, T(0), l20, l21, std::sqrt(d2);
+  *L = Chol3<T>{l00, l10, l11, l20, l21, std::sqrt(d2)};
   return true;
+}
+
+// z = L⁻¹ e (forward substitution)
+template <typename T>
+Vec3<T> solveLower(const Chol3<T>& L, const Vec3<T>& e) {
+  const T z0 = e(0) / L.l00;
+  const T z1 = (e(1) - L.l10 * z0) / L.l11;
+  const T z2 = (e(2) - L.l20 * z0 - L.l21 * z1) / L.l22;
+  return Vec3<T>(z0, z1, z2);
 }
 
 // P ← P − W Wᵀ (P symmetric 14×14, W 14×3), computing only the lower triangle, in fixed-size,
@@ -311,35 +325,28 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>& H_eta, int b, con
     if (eta_col[k]) S.noalias() += H_eta.col(k) * C.row(k);
   }
   if (H_ref) S.noalias() += H_ref->lazyProduct(C.template bottomRows<2>());
-  S.diagonal().array() += r_var;
+  for (int k = 0; k < 3; ++k) S(k, k) += r_var;
   *inflated = false;
-  Mat3<T> L;
+  Chol3<T> L;
   if (!cholesky3(S, &L)) {
     // Degenerate (cannot happen for a valid P and r_var > 0): report the NIS, skip the update.
     return eps.dot(S.inverse() * eps);
   }
-  // z = L⁻¹ ε (forward substitution), d² = |z|²
-  auto solveL = [](const Mat3<T>& Lf, const Vec3T& e) {
-    Vec3T z;
-    z(0) = e(0) / Lf(0, 0);
-    z(1) = (e(1) - Lf(1, 0) * z(0)) / Lf(1, 1);
-    z(2) = (e(2) - Lf(2, 0) * z(0) - Lf(2, 1) * z(1)) / Lf(2, 2);
-    return z;
-  };
-  Vec3T z = solveL(L, eps);
+  Vec3T z = solveLower(L, eps);  // d² = |L⁻¹ ε|²
   const T nis = z.squaredNorm();
   if (p_.covariance_inflation && nis > c_.gate) {
     const T lambda = nis / c_.gate;
-    S.diagonal().array() += (lambda - T(1)) * r_var;
-    if (!cholesky3(S, &L)) return nis;
-    z = solveL(L, eps);
+    Mat3<T> S2 = S;  // S₂ = H P Hᵀ + λ R
+    for (int k = 0; k < 3; ++k) S2(k, k) += (lambda - T(1)) * r_var;
+    if (!cholesky3(S2, &L)) return nis;
+    z = solveLower(L, eps);
     *inflated = true;
   }
   // W = C L⁻ᵀ, column by column (W Lᵀ = C)
   MatNx3 W;
-  W.col(0) = C.col(0) / L(0, 0);
-  W.col(1) = (C.col(1) - L(1, 0) * W.col(0)) / L(1, 1);
-  W.col(2) = (C.col(2) - L(2, 0) * W.col(0) - L(2, 1) * W.col(1)) / L(2, 2);
+  W.col(0) = C.col(0) / L.l00;
+  W.col(1) = (C.col(1) - L.l10 * W.col(0)) / L.l11;
+  W.col(2) = (C.col(2) - L.l20 * W.col(0) - L.l21 * W.col(1)) / L.l22;
   const Eigen::Matrix<T, 14, 1> dx = W * z;                        // eq. (16), K ε = W z
   subtractSymmetricOuter(&P, W);                                   // eq. (18), Joseph form = P − W Wᵀ
   applyCorrection(dx);
@@ -536,12 +543,13 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     const Vec3T up_body = Rm.row(2).transpose();
     const T dip_meas = std::asin(std::clamp(-up_body.dot(mc) / mc.norm(), T(-1), T(1)));
     const T dip_ref = std::asin(std::clamp(-s_.mag_ref_earth(2) / ref_norm, T(-1), T(1)));
-    // Tolerances widen with the uncertainty of x_m (3σ), so that an unlearnt hard-iron offset is
+    // Tolerances widen with the uncertainty of x_m (2σ; 3σ let a disturbance in, 1σ blocked
+    // learning), so that an unlearnt hard-iron offset is
     // not mistaken for a disturbance (it would then never be learnt).
     const T sigma_m = std::sqrt(s_.P.template block<3, 3>(9, 9).trace() / T(3) +
                                 s_.P.template block<2, 2>(12, 12).trace() / T(2));
-    const T norm_tol = std::max(c_.mag_norm_tol * ref_norm, T(3) * sigma_m);
-    const T dip_tol = c_.dip_tol + T(3) * sigma_m / ref_norm;
+    const T norm_tol = std::max(c_.mag_norm_tol * ref_norm, T(2) * sigma_m);
+    const T dip_tol = c_.dip_tol + T(2) * sigma_m / ref_norm;
     const bool disturbed = std::abs(mc.norm() - ref_norm) > norm_tol || std::abs(dip_meas - dip_ref) > dip_tol;
     s_.mag_ok_time = disturbed ? T(0) : s_.mag_ok_time + dt;
     s_.mag_bad_time = disturbed ? s_.mag_bad_time + dt : T(0);
@@ -560,6 +568,11 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     } else if (p_.mag_rejection && s_.init_done &&
                (disturbed || s_.mag_ok_time < T(p_.mag_recovery_time))) {
       flags |= kFlagMagDisturbed;
+    } else if (headingReacquire(Rm, m, dt)) {
+      // Heading far off the field's for heading_reset_time (a wrong initial orientation, a lost
+      // heading): the linearised update cannot pull it back (its gain is inflated away and x_m
+      // absorbs the rest), so the heading is re-initialised from the field, tilt kept.
+      flags |= kFlagReinitialised;
     } else {
       const Vec3T eps = m - (Rm.transpose() * s_.mag_ref_earth + s_.bias_mag);
       Mat3<T> H = Rm.transpose() * skew(s_.mag_ref_earth);
@@ -605,10 +618,38 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
 }
 
 template <typename T>
+bool Ekf21<T>::headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body, T dt) {
+  if (!(p_.heading_reset_deg > 0) || !s_.init_done) return false;
+  // Horizontal direction of the measured field in the earth frame, against north (0 = north,
+  // positive towards east).
+  const Vec3T m_earth = R * mag_corrected_body;
+  const T horiz = std::hypot(m_earth(0), m_earth(1));
+  if (!(horiz > T(0.2) * std::abs(s_.mag_ref_earth(1)))) return false;
+  const T alpha = std::atan2(m_earth(0), m_earth(1));
+  s_.heading_off_time = std::abs(alpha) > deg2rad(T(p_.heading_reset_deg)) ? s_.heading_off_time + dt : T(0);
+  if (s_.heading_off_time < T(p_.heading_reset_time)) return false;
+  // Rotating the earth frame by α about the vertical brings the field to north: q̃ ← Rz(α) ⊗ q̃.
+  s_.q_earth_body = (QuatT(Eigen::AngleAxis<T>(alpha, Vec3T::UnitZ())) * s_.q_earth_body).normalized();
+  const T hs = deg2rad(T(p_.init_heading_sigma_deg));
+  s_.P.row(2).setZero();
+  s_.P.col(2).setZero();
+  s_.P(2, 2) = hs * hs;
+  // x_m has absorbed part of the heading error while it lasted: start it over too.
+  s_.bias_mag.setZero();
+  s_.P.template middleRows<3>(9).setZero();
+  s_.P.template middleCols<3>(9).setZero();
+  s_.P.template block<3, 3>(9, 9).diagonal().setConstant(T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0));
+  s_.heading_off_time = T(0);
+  return true;
+}
+
+template <typename T>
 bool Ekf21<T>::healthy() const {
-  return s_.P.allFinite() && (s_.P.diagonal().array() >= T(0)).all() && s_.q_earth_body.coeffs().allFinite() &&
-         allFinite(s_.bias_gyr) && allFinite(s_.bias_acc) && allFinite(s_.bias_mag) &&
-         allFinite(s_.mag_ref_earth);
+  // One vectorised sum: it is non-finite iff any term is (an overflow of finite terms to Inf
+  // would also be a diverged state).
+  const T sum = s_.P.sum() + s_.q_earth_body.coeffs().sum() + s_.bias_gyr.sum() + s_.bias_acc.sum() +
+                s_.bias_mag.sum() + s_.mag_ref_earth.sum();
+  return std::isfinite(sum) && (s_.P.diagonal().array() >= T(0)).all();
 }
 
 template <typename T>

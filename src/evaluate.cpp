@@ -37,7 +37,8 @@ std::vector<std::string> splitLine(const std::string& line, char delim) {
   std::size_t start = 0;
   while (true) {
     const std::size_t p = line.find(delim, start);
-    out.push_back(trim(std::string_view(line).substr(start, p == std::string::npos ? std::string::npos : p - start)));
+    out.push_back(
+        trim(std::string_view(line).substr(start, p == std::string::npos ? std::string::npos : p - start)));
     if (p == std::string::npos) break;
     start = p + 1;
   }
@@ -161,7 +162,8 @@ BroadDataset loadBroadDataset(const std::filesystem::path& dir, std::span<const 
   return ds;
 }
 
-DatasetEvaluation evaluateDataset(const BroadDataset& ds, const FilterConfig& config, const EvalOptions& opt) {
+DatasetEvaluation evaluateDataset(const BroadDataset& ds, const FilterConfig& config,
+                                  const EvalOptions& opt) {
   DatasetEvaluation ev;
   ev.missing = ds.missing;
   ev.trials.resize(ds.trials.size());
@@ -203,7 +205,8 @@ DatasetEvaluation evaluateDataset(const BroadDataset& ds, const FilterConfig& co
 std::string formatEvaluationTable(const DatasetEvaluation& ev) {
   std::string out;
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%-48s %6s %9s %9s %9s\n", "group / trial", "n", "total", "heading", "incl.");
+  std::snprintf(buf, sizeof buf, "%-48s %6s %9s %9s %9s\n", "group / trial", "n", "total", "heading",
+                "incl.");
   out.append(buf);
   for (const auto& g : ev.group_order) {
     const GroupMean& m = ev.groups.at(g);
@@ -272,8 +275,8 @@ void writeErrorSeriesCsv(const TrialEvaluation& t, std::ostream& out) {
   const double dt = t.sampling_rate > 0 ? 1.0 / t.sampling_rate : 0.0;
   for (std::size_t i = 0; i < t.errors.size(); ++i) {
     const int mv = i < t.movement.size() ? (t.movement[i] ? 1 : 0) : 1;
-    std::snprintf(buf, sizeof buf, "%.5f,%.5f,%.5f,%.5f,%d\n", static_cast<double>(i) * dt, t.errors.total_deg[i],
-                  t.errors.heading_deg[i], t.errors.inclination_deg[i], mv);
+    std::snprintf(buf, sizeof buf, "%.5f,%.5f,%.5f,%.5f,%d\n", static_cast<double>(i) * dt,
+                  t.errors.total_deg[i], t.errors.heading_deg[i], t.errors.inclination_deg[i], mv);
     out << buf;
   }
 }
@@ -313,8 +316,9 @@ OrientationSeries readOrientationCsv(const std::string& path) {
   const bool quat = iq[0] >= 0 && iq[1] >= 0 && iq[2] >= 0 && iq[3] >= 0;
   const bool euler = ie[0] >= 0 && ie[1] >= 0 && ie[2] >= 0;
   if (!quat && !euler) {
-    throw DataError(path, 0, 0, "",
-                    "no orientation columns: expected qw,qx,qy,qz or roll_deg,pitch_deg,yaw_deg in the header");
+    throw DataError(
+        path, 0, 0, "",
+        "no orientation columns: expected qw,qx,qy,qz or roll_deg,pitch_deg,yaw_deg in the header");
   }
   OrientationSeries s;
   while (std::getline(in, line)) {
@@ -325,7 +329,8 @@ OrientationSeries readOrientationCsv(const std::string& path) {
     const std::vector<std::string> f = splitLine(line, delim);
     auto get = [&](int i) {
       if (i < 0 || static_cast<std::size_t>(i) >= f.size()) {
-        throw DataError(path, lineno, static_cast<std::size_t>(i + 1), i >= 0 ? header[i] : "", "missing field");
+        throw DataError(path, lineno, static_cast<std::size_t>(i + 1), i >= 0 ? header[i] : "",
+                        "missing field");
       }
       return parseNumber(f[i], path, lineno, static_cast<std::size_t>(i + 1), header[i]);
     };
@@ -381,7 +386,8 @@ ErrorSeries compareSeries(const OrientationSeries& est, const OrientationSeries&
                                        ": pairing by time needs a t column in both");
     }
     // Nearest reference sample in time (reference times non-decreasing).
-    const double span_pad = ref.q.size() > 1 ? (ref.t.back() - ref.t.front()) / double(ref.q.size() - 1) : 0.0;
+    const double span_pad =
+        ref.q.size() > 1 ? (ref.t.back() - ref.t.front()) / double(ref.q.size() - 1) : 0.0;
     for (std::size_t i = 0; i < n; ++i) {
       const double ti = est.t[i];
       auto it = std::lower_bound(ref.t.begin(), ref.t.end(), ti);

@@ -101,6 +101,11 @@ std::vector<ParamInfo> makeEkf21Table() {
                      "a field off its reference this long becomes the new reference"),
       ORIENT_PARAM_D(P, mag_recovery_time, "s", 0.0, 1e6,
                      "after a disturbance, the field must be back this long"),
+      ORIENT_PARAM_D(P, heading_reset_deg, "deg", 0.0, 180.0,
+                     "heading off the undisturbed field by more than this (for heading_reset_time) is "
+                     "re-initialised from the field; 0 = never"),
+      ORIENT_PARAM_D(P, heading_reset_time, "s", 0.0, 1e6,
+                     "how long the heading must be that far off before it is re-initialised"),
       ORIENT_PARAM_D(P, init_window, "s", 0.0, 1e6, "length of the still window used for initialisation"),
       ORIENT_PARAM_D(P, init_max_wait, "s", 0.0, 1e9, "give up waiting for a still window after this long"),
       ORIENT_PARAM_D(P, init_tilt_sigma_deg, "deg", 0.0, 180.0,
@@ -371,7 +376,9 @@ void applyParamsJsonText(P& p, std::string_view json_text, std::string_view disp
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(json_text.begin(), json_text.end());
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
+    // parse_error, and also out_of_range for a number too large for a double ("1e999"; found by
+    // fuzz_params_json, tests/test_fuzz_regressions.cpp)
     std::string msg(display_name);
     msg.append(": not valid JSON: ").append(e.what());
     throw UsageError(msg);

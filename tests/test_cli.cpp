@@ -428,7 +428,9 @@ TEST(CliRun, FrameNed) {
   for (std::size_t i = 100; i < enu.size(); i += 100) {
     const orient::Quat<double> qe(enu[i][1], enu[i][2], enu[i][3], enu[i][4]);
     const orient::Quat<double> qn(ned[i][1], ned[i][2], ned[i][3], ned[i][4]);
-    EXPECT_LT(orient::angleBetween(orient::enuToNed(qe), qn), 1e-9);
+    // Compare components (up to sign): 2·acos(|dot|) cannot resolve angles below ~1e-8 rad.
+    const orient::Quat<double> qc = orient::enuToNed(qe);
+    EXPECT_LT(std::min((qc.coeffs() - qn.coeffs()).norm(), (qc.coeffs() + qn.coeffs()).norm()), 1e-12);
   }
   EXPECT_EQ(run("run -q --frame xyz " + q(sim9())).rc, 2);
 }

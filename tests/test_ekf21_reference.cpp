@@ -207,8 +207,6 @@ Comparison compare(const SimConfig& config, const Ekf21Params& params) {
                        (st.bias_mag - ref.bm).cwiseAbs().maxCoeff()});
     c.mref = std::max(c.mref, (st.mag_ref_earth - ref.mref).cwiseAbs().maxCoeff());
     c.P = std::max(c.P, (st.P - ref.P).cwiseAbs().maxCoeff());
-    static bool dbg = false;
-    if (!dbg && (c.P > 1e-12 || c.q > 1e-12)) { dbg = true; std::printf("DBG i=%zu flags=%x accinf=%d maginf=%d rest=%d nisacc fast %.17g  dP %.3g dq %.3g\n", i, flags, d.acc_inflated, d.mag_inflated, d.rest_applied, fast.nisAcc(), c.P, c.q); }
     c.P_scale = std::max(c.P_scale, ref.P.cwiseAbs().maxCoeff());
     ++c.compared;
   }
@@ -295,6 +293,7 @@ TEST(Ekf21Reference, SecondStepInflation) {
   // With these small noises the magnetometer gate would see the field as disturbed for longer than
   // mag_accept_time and re-reference m_n (a path without a flag, not reproduced here).
   p.mag_rejection = false;
+  p.rest_detection = false;
   const Comparison c = compare(simScenario("brisk"), p);
   expectAgreement(c);
   EXPECT_GT(c.acc_inflated, 100);

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "orient/io.hpp"
+#include "orient/params_io.hpp"
 
 namespace {
 const std::string kDir = std::string(ORIENT_SOURCE_DIR) + "/tests/data/fuzz/";
@@ -18,5 +19,19 @@ TEST(FuzzRegression, CorruptHdf5SuperblockIsADataError) {
   } catch (const orient::Error& e) {
     EXPECT_NE(std::string(e.what()).find("hdf5_corrupt_superblock.hdf5"), std::string::npos) << e.what();
     EXPECT_GE(e.exit_code(), 3);
+  }
+}
+
+// fuzz_params_json: "[8420e722" — a number too large for a double made nlohmann throw
+// out_of_range, which escaped as an uncaught exception (std::terminate).
+TEST(FuzzRegression, ParamsJsonNumberOverflowIsAUsageError) {
+  orient::Ekf21Params p;
+  for (const char* text : {"[8420e722", "{\"gyr_noise\": 1e999}", "{\"gyr_noise\": -8420e722}"}) {
+    try {
+      orient::applyParamsJsonText(p, text, "overflow.json");
+      FAIL() << "expected an error for " << text;
+    } catch (const orient::Error& e) {
+      EXPECT_NE(std::string(e.what()).find("overflow.json"), std::string::npos) << e.what();
+    }
   }
 }

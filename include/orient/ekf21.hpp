@@ -50,15 +50,15 @@ struct Ekf21Params {
   double gyr_saturated_noise = 0.1;  ///< rad/s/√Hz: gyroscope noise used while an axis is at its range
   // --- accelerometer, eq. (5), (23), (24) ---
   double acc_noise = 0.5;         ///< m/s²/√Hz: white noise plus linear acceleration allowance (tuned)
-  double acc_bias_rw = 0.0;       ///< m/s²/√s: random-walk density of the bias, v_xa in eq. (24); 0 with sigma0 0 = state frozen
+  double acc_bias_rw = 1e-6;      ///< m/s²/√s: random-walk density of the bias, v_xa in eq. (24) (sigma0 = rw = 0 freezes x_a)
   double acc_bias_lambda = 0.0;   ///< 1/s: correlation factor λ_xa of eq. (5)
-  double acc_bias_sigma0 = 0.0;   ///< m/s²: initial std of the accelerometer bias (0: x_a frozen at 0, docs/accuracy.md)
+  double acc_bias_sigma0 = 0.01;  ///< m/s²: initial std of the accelerometer bias (small: x_a nearly frozen, docs/accuracy.md)
   double gravity = 9.81;          ///< m/s²: local gravity |g_n|
   // --- magnetometer, eq. (6), (7), (25), (26) ---
   double mag_noise = 3.0;        ///< µT/√Hz: white noise plus indoor field inhomogeneity (tuned)
   double mag_bias_rw = 0.01;     ///< µT/√s: random-walk density of x_m, v_xm in eq. (26)
   double mag_bias_lambda = 0.0;  ///< 1/s: correlation factor λ_xm of eq. (6)
-  double mag_bias_sigma0 = 1.0;  ///< µT: initial std of x_m (hard iron left after calibration)
+  double mag_bias_sigma0 = 2.0;  ///< µT: initial std of x_m (hard iron left after calibration)
   double gamma = 0.0;            ///< weakening factor Γ of eq. (6) (only Γ·|m_n| is observable)
   double dip_deg = std::numeric_limits<double>::quiet_NaN();     ///< δ of eq. (7); NaN: estimate
   double field_norm = std::numeric_limits<double>::quiet_NaN();  ///< µT, |m_n|; NaN: estimate
@@ -82,6 +82,8 @@ struct Ekf21Params {
   double mag_ref_rw = 0.002;        ///< µT/√s: random walk of the earth field m_n (m_N, m_U states)
   double mag_accept_time = 120.0;   ///< s: a field off its reference this long becomes the new reference
   double mag_recovery_time = 0.3;      ///< s: after a disturbance, the field must be back this long
+  double heading_reset_deg = 15.0;  ///< deg: heading off the (undisturbed) field by more than this ...
+  double heading_reset_time = 2.0;  ///< s: ... for this long is re-initialised from the field (0° = off)
   // --- initialisation, §3.8 ---
   double init_window = 1.0;              ///< s: length of the still window used for initialisation
   double init_max_wait = 10.0;           ///< s: give up waiting for a still window after this long
@@ -123,7 +125,8 @@ struct Ekf21State {
   long ref_n = 0;
   T mag_bad_time = T(0);       ///< s the field has been off its reference without interruption
   T lp_mag_norm = T(0), lp_mag_dip = T(0);  ///< low-passed |m - x_m| and dip (1 s), for re-acceptance
-  T mag_ok_time = T(1e9);  ///< s since the field was last off its reference
+  T mag_ok_time = T(1e9);
+  T heading_off_time = T(0);   ///< s the heading has been far off the field's (re-acquisition)  ///< s since the field was last off its reference
   // rest detection
   T rest_time = T(0);
   Vec3<T> rest_acc_ref = Vec3<T>::Zero();
@@ -236,7 +239,8 @@ class Ekf21 {
   void accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag, T dt);
   void computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag);
   std::uint32_t step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt);
-  bool healthy() const;  ///< covariance finite with non-negative variances, state finite
+  bool healthy() const;
+  bool headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body, T dt);  ///< covariance finite with non-negative variances, state finite
 
   Ekf21Params p_;
   Coeffs c_{};

@@ -69,10 +69,10 @@ struct LoadedTrial {
 
 /// A BROAD-layout folder read into memory: DIR/trials.json and DIR/<trial>.hdf5 for the trials present.
 struct BroadDataset {
-  std::filesystem::path dir;          ///< the folder
-  BroadTrials structure;              ///< trials.json
-  std::vector<LoadedTrial> trials;    ///< trials whose file exists, in trials.json order (sorted by name)
-  std::vector<std::string> missing;   ///< trials listed in trials.json without a file
+  std::filesystem::path dir;         ///< the folder
+  BroadTrials structure;             ///< trials.json
+  std::vector<LoadedTrial> trials;   ///< trials whose file exists, in trials.json order (sorted by name)
+  std::vector<std::string> missing;  ///< trials listed in trials.json without a file
 };
 
 /// Read trials.json and every listed trial whose file exists (serially: the HDF5 reader is not
@@ -91,11 +91,11 @@ struct EvalOptions {
 
 /// Scores of a whole dataset.
 struct DatasetEvaluation {
-  std::vector<TrialEvaluation> trials;       ///< per trial, in dataset order
-  std::map<std::string, GroupMean> groups;   ///< per group (groupMeans()); groups without trials absent
-  std::vector<std::string> group_order;      ///< group names in trials.json order (present ones only)
-  std::vector<std::string> missing;          ///< trials listed but not found
-  double seconds = 0.0;                      ///< wall time of the filtering [s]
+  std::vector<TrialEvaluation> trials;      ///< per trial, in dataset order
+  std::map<std::string, GroupMean> groups;  ///< per group (groupMeans()); groups without trials absent
+  std::vector<std::string> group_order;     ///< group names in trials.json order (present ones only)
+  std::vector<std::string> missing;         ///< trials listed but not found
+  double seconds = 0.0;                     ///< wall time of the filtering [s]
 };
 
 /// Run the filter on every trial of the dataset (in parallel over trials) and aggregate.
@@ -118,9 +118,9 @@ void writeErrorSeriesCsv(const TrialEvaluation& trial, std::ostream& out);
 
 /// An orientation time series read from a CSV file.
 struct OrientationSeries {
-  std::vector<double> t;                 ///< time stamps [s]; empty when the file has no `t` column
-  std::vector<Quat<double>> q;           ///< q_enu_body per row (NaN rows kept as NaN)
-  std::vector<std::uint8_t> mask;        ///< rows to score; empty = all
+  std::vector<double> t;           ///< time stamps [s]; empty when the file has no `t` column
+  std::vector<Quat<double>> q;     ///< q_enu_body per row (NaN rows kept as NaN)
+  std::vector<std::uint8_t> mask;  ///< rows to score; empty = all
 };
 
 /// Read orientations from a CSV: a header row, then one row per sample. Columns, matched
