@@ -211,6 +211,19 @@ class BroadFile {
     if (rank < 0) throw DataError(path_, "cannot read the shape of dataset '" + std::string(name) + "'");
     std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
     if (rank > 0) H5Sget_simple_extent_dims(sp.get(), dims.data(), nullptr);
+    // A corrupt file can claim any shape: refuse one the file cannot plausibly hold (even
+    // compressed 64:1) before allocating for it (found by fuzz_hdf5).
+    std::error_code ec;
+    const auto file_bytes = static_cast<long double>(std::filesystem::file_size(path_, ec));
+    long double elements = 1;
+    for (const hsize_t d : dims) elements *= static_cast<long double>(d);
+    if (!ec && elements * 8.0L > 64.0L * file_bytes + 1e6L) {
+      std::string msg = "dataset '";
+      msg.append(name).append("' claims shape ").append(shapeString(dims));
+      msg.append(", more data than the file (").append(std::to_string(static_cast<long long>(file_bytes)));
+      msg.append(" bytes) can hold: the file is corrupt");
+      throw DataError(path_, msg);
+    }
     return dims;
   }
 

@@ -35,3 +35,13 @@ TEST(FuzzRegression, ParamsJsonNumberOverflowIsAUsageError) {
     }
   }
 }
+
+// fuzz_hdf5: a corrupt file claiming a dataset of ~2.5e15 rows made readBroad try to allocate it.
+TEST(FuzzRegression, Hdf5ImplausibleShapeIsADataError) {
+  try {
+    (void)orient::readBroad(kDir + "hdf5_huge_shape.hdf5");
+    FAIL() << "expected an error";
+  } catch (const orient::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("hdf5_huge_shape.hdf5"), std::string::npos) << e.what();
+  }
+}
