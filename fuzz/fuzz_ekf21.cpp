@@ -24,7 +24,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     }
     ekf_f.update(g.cast<float>(), a.cast<float>(), m.cast<float>(), static_cast<float>(dt));
     const auto q = ekf.quaternion();
-    if (!q.coeffs().allFinite() || std::abs(q.norm() - 1.0) > 1e-9 || !ekf.covariance().allFinite()) std::abort();
+    if (!q.coeffs().allFinite() || std::abs(q.norm() - 1.0) > 1e-9 || !ekf.covariance().allFinite())
+      std::abort();
     if (!ekf_f.quaternion().coeffs().allFinite() || !ekf_f.covariance().allFinite()) std::abort();
   }
   return 0;

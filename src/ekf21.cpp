@@ -124,7 +124,7 @@ void Ekf21<T>::initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, 
       s_.q_earth_body = QuatT(R).normalized();
       heading_known = true;
     } else {
-      const T roll = std::atan2(up(1), up(2));                                  // eq. (11)
+      const T roll = std::atan2(up(1), up(2));  // eq. (11)
       const T pitch = std::atan2(-up(0), std::sqrt(up(1) * up(1) + up(2) * up(2)));
       s_.q_earth_body = eulerToQuat(roll, pitch, T(0));
     }
@@ -175,11 +175,11 @@ void Ekf21<T>::initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, 
 // (eq. (9)), η stays 0; its error dynamics are η' = η − T R̃' J_r(ωT) (δx_g + v_g) (eq. (19)
 // linearised; R̃' the new linearisation point, J_r the right Jacobian of SO(3)), so
 // F = [[I, A, 0, 0], [0, φ_g I, 0, 0], [0, 0, φ_a I, 0], [0, 0, 0, φ_m I]] and
-// G Q Gᵀ = diag(N_g² T I, q_g I, q_a I, q_m I) (R̃ R̃ᵀ = I, J_r J_rᵀ = I + O(|ωT|²)). P ← F P Fᵀ + G Q Gᵀ is evaluated over
-// the non-zero blocks only.
+// G Q Gᵀ = diag(N_g² T I, q_g I, q_a I, q_m I) (R̃ R̃ᵀ = I, J_r J_rᵀ = I + O(|ωT|²)). P ← F P Fᵀ + G Q Gᵀ is
+// evaluated over the non-zero blocks only.
 template <typename T>
 void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
-  const Vec3T omega = gyr - s_.bias_gyr;                                // eq. (21)
+  const Vec3T omega = gyr - s_.bias_gyr;  // eq. (21)
   const Vec3T phi = omega * dt;
   // exp_q and the right Jacobian J_r of the same rotation vector share one sin/cos of θ/2:
   // J_r = I − a[φ×] + b[φ×]², a = (1 − cos θ)/θ² = 2 sin²(θ/2)/θ², b = (θ − sin θ)/θ³.
@@ -201,9 +201,9 @@ void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
   const Mat3<T> A = -dt * R * Jr;  // ∂η'/∂x_g of eq. (19), exact
 
   T phi_g, q_g, phi_a, q_a, phi_m, q_m;
-  gaussMarkov(T(p_.gyr_bias_lambda), c_.gyr_rw2, dt, &phi_g, &q_g);   // eq. (22)
-  gaussMarkov(T(p_.acc_bias_lambda), c_.acc_rw2, dt, &phi_a, &q_a);   // eq. (24)
-  gaussMarkov(T(p_.mag_bias_lambda), c_.mag_rw2, dt, &phi_m, &q_m);   // eq. (26)
+  gaussMarkov(T(p_.gyr_bias_lambda), c_.gyr_rw2, dt, &phi_g, &q_g);  // eq. (22)
+  gaussMarkov(T(p_.acc_bias_lambda), c_.acc_rw2, dt, &phi_a, &q_a);  // eq. (24)
+  gaussMarkov(T(p_.mag_bias_lambda), c_.mag_rw2, dt, &phi_m, &q_m);  // eq. (26)
 
   MatP& P = s_.P;
   // F P Fᵀ by blocks (docs/performance.md). With D = diag(φ_g I, φ_a I, φ_m I, I₂) on the 11 states
@@ -306,8 +306,8 @@ void subtractSymmetricOuter(Eigen::Matrix<T, 14, 14>* P, const Eigen::Matrix<T, 
 // symmetric to the last bit (each (i,j) and (j,i) sum the same products); z = L⁻¹ ε gives
 // d² = zᵀ z and δx = K ε = W z. C and S use only the non-zero blocks and columns of H.
 template <typename T>
-T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>& H_eta, int b, const Eigen::Matrix<T, 3, 2>* H_ref,
-                               T r_var, bool* inflated) {
+T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>& H_eta, int b,
+                              const Eigen::Matrix<T, 3, 2>* H_ref, T r_var, bool* inflated) {
   using MatNx3 = Eigen::Matrix<T, 14, 3>;
   MatP& P = s_.P;
   const int bo = 3 * b;
@@ -347,8 +347,8 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>& H_eta, int b, con
   W.col(0) = C.col(0) / L.l00;
   W.col(1) = (C.col(1) - L.l10 * W.col(0)) / L.l11;
   W.col(2) = (C.col(2) - L.l20 * W.col(0) - L.l21 * W.col(1)) / L.l22;
-  const Eigen::Matrix<T, 14, 1> dx = W * z;                        // eq. (16), K ε = W z
-  subtractSymmetricOuter(&P, W);                                   // eq. (18), Joseph form = P − W Wᵀ
+  const Eigen::Matrix<T, 14, 1> dx = W * z;  // eq. (16), K ε = W z
+  subtractSymmetricOuter(&P, W);             // eq. (18), Joseph form = P − W Wᵀ
   applyCorrection(dx);
   return nis;
 }
@@ -421,8 +421,8 @@ void Ekf21<T>::accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& m
     if (s_.win_time >= T(p_.init_window)) {
       const T n = T(s_.win_n);
       const bool wm = s_.win_mag_n == s_.win_n;
-      initialiseFrom(s_.win_acc / n, wm ? Vec3T(s_.win_mag / n) : Vec3T::Zero(), wm, true,
-                     s_.win_gyr / n, s_.win_time);
+      initialiseFrom(s_.win_acc / n, wm ? Vec3T(s_.win_mag / n) : Vec3T::Zero(), wm, true, s_.win_gyr / n,
+                     s_.win_time);
       s_.mag_ref_fixed = s_.mag_ref_fixed || wm;
       s_.init_done = true;
       return;
@@ -436,14 +436,14 @@ void Ekf21<T>::accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& m
 
 template <typename T>
 void Ekf21<T>::computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag) {
-  s_.rate_body = gyr - s_.bias_gyr;                                                          // eq. (21)
+  s_.rate_body = gyr - s_.bias_gyr;  // eq. (21)
   // eq. (23): a = f − x_a − Rᵀ (0, 0, g); Rᵀ e_z is the third row of R, taken from q directly.
   const QuatT& q = s_.q_earth_body;
   const Vec3T up_body(T(2) * (q.x() * q.z() - q.w() * q.y()), T(2) * (q.y() * q.z() + q.w() * q.x()),
                       T(1) - T(2) * (q.x() * q.x() + q.y() * q.y()));
   s_.lin_acc_body = acc - s_.bias_acc - c_.gravity * up_body;
   if (has_mag) {
-    s_.field_body = (mag - s_.bias_mag) / c_.gamma_scale;                                   // eq. (25)
+    s_.field_body = (mag - s_.bias_mag) / c_.gamma_scale;  // eq. (25)
   } else {
     s_.field_body.setConstant(std::numeric_limits<T>::quiet_NaN());
   }
@@ -550,7 +550,8 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
                                 s_.P.template block<2, 2>(12, 12).trace() / T(2));
     const T norm_tol = std::max(c_.mag_norm_tol * ref_norm, T(2) * sigma_m);
     const T dip_tol = c_.dip_tol + T(2) * sigma_m / ref_norm;
-    const bool disturbed = std::abs(mc.norm() - ref_norm) > norm_tol || std::abs(dip_meas - dip_ref) > dip_tol;
+    const bool disturbed =
+        std::abs(mc.norm() - ref_norm) > norm_tol || std::abs(dip_meas - dip_ref) > dip_tol;
     s_.mag_ok_time = disturbed ? T(0) : s_.mag_ok_time + dt;
     s_.mag_bad_time = disturbed ? s_.mag_bad_time + dt : T(0);
     const T klp = dt / (T(1) + dt);
@@ -565,8 +566,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       s_.P(12, 12) = s_.P(13, 13) = T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0);
       s_.mag_bad_time = T(0);
       s_.mag_ok_time = T(1e9);
-    } else if (p_.mag_rejection && s_.init_done &&
-               (disturbed || s_.mag_ok_time < T(p_.mag_recovery_time))) {
+    } else if (p_.mag_rejection && s_.init_done && (disturbed || s_.mag_ok_time < T(p_.mag_recovery_time))) {
       flags |= kFlagMagDisturbed;
     } else if (headingReacquire(Rm, m, dt)) {
       // Heading far off the field's for heading_reset_time (a wrong initial orientation, a lost
@@ -712,7 +712,8 @@ void Ekf21<T>::updateBatch(const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<
       out.quat[4 * i + 2] = q.y();
       out.quat[4 * i + 3] = q.z();
     }
-    if (!out.euler_deg.empty()) put3(out.euler_deg, i, Vec3T(eulerRad().unaryExpr([](T r) { return rad2deg(r); })));
+    if (!out.euler_deg.empty())
+      put3(out.euler_deg, i, Vec3T(eulerRad().unaryExpr([](T r) { return rad2deg(r); })));
     put3(out.rate_body, i, s_.rate_body);
     put3(out.lin_acc_body, i, s_.lin_acc_body);
     put3(out.field_body, i, s_.field_body);

@@ -2,8 +2,8 @@
 // numerically, consistency (NEES), determinism, state round trip, float vs double.
 #include <gtest/gtest.h>
 
-#include <cstdio>
 #include <Eigen/Eigenvalues>
+#include <cstdio>
 #include <random>
 
 #include "orient/ekf21.hpp"

@@ -56,8 +56,10 @@ TEST(Ekf21Long, HundredMillionSamples) {
     if ((i & 1023) == 0) {
       const auto& P = f.covariance();
       ASSERT_TRUE(P.allFinite()) << "sample " << i;
-      if (t <= 60) var_at_60 = P.diagonal().maxCoeff();
-      else max_var = std::max(max_var, P.diagonal().maxCoeff());
+      if (t <= 60)
+        var_at_60 = P.diagonal().maxCoeff();
+      else
+        max_var = std::max(max_var, P.diagonal().maxCoeff());
       max_unit_dev = std::max(max_unit_dev, std::abs(f.getState().q_earth_body.norm() - 1.0));
       if (t > 60) {
         const double e = angleBetween(f.quaternion(), q);
@@ -70,10 +72,12 @@ TEST(Ekf21Long, HundredMillionSamples) {
   }
   const long rss_end = residentKb();
   const double rmse_deg = rad2deg(std::sqrt(sum_err2 / double(std::max<std::uint64_t>(counted, 1))));
-  std::printf("%llu samples: RMSE %.3f deg, max error %.3f deg, max P diagonal %.3g (%.3g at 60 s), max | |q|-1 | %.2e, "
-              "RSS %ld kB at 10 %%, %ld kB at the end\n",
-              static_cast<unsigned long long>(n), rmse_deg, rad2deg(max_err), max_var, var_at_60, max_unit_dev, rss_early,
-              rss_end);
+  std::printf(
+      "%llu samples: RMSE %.3f deg, max error %.3f deg, max P diagonal %.3g (%.3g at 60 s), max | |q|-1 | "
+      "%.2e, "
+      "RSS %ld kB at 10 %%, %ld kB at the end\n",
+      static_cast<unsigned long long>(n), rmse_deg, rad2deg(max_err), max_var, var_at_60, max_unit_dev,
+      rss_early, rss_end);
   EXPECT_LT(rmse_deg, 1.0);
   EXPECT_LT(rad2deg(max_err), 5.0);
   // no covariance blow-up: after the first minute no variance exceeds twice the largest at 60 s

@@ -5,7 +5,8 @@
 // estimates) only η and the three biases carry an independent uncertainty. Two more error states
 // hold the earth field of eq. (7), m_n = (0, m_N, m_U) (ENU), which the initial window cannot tell
 // apart from x_m: the filter propagates a 14×14 covariance over [η, x_g, x_a, x_m, m_N, m_U] and
-// derives the 21×21 covariance of the paper's state from it (covariance21()). docs/ekf21.md gives every equation as implemented, tied to the paper.
+// derives the 21×21 covariance of the paper's state from it (covariance21()). docs/ekf21.md gives every
+// equation as implemented, tied to the paper.
 //
 // Frames: the filter runs in ENU internally (x east, y north, z up; g_n = (0, 0, -g)); with
 // Params::frame = Frame::NED the orientation getters return sensor-to-NED instead. All vectors
@@ -42,18 +43,21 @@ enum Flag : std::uint32_t {
 /// every sampling rate. Defaults: see docs/ekf21.md (and docs/accuracy.md for how they were chosen).
 struct Ekf21Params {
   // --- gyroscope, eq. (4), (21), (22) ---
-  double gyr_noise = 0.01;           ///< rad/s/√Hz: gyroscope white noise plus unmodelled scale errors (tuned, docs/accuracy.md)
+  double gyr_noise =
+      0.01;  ///< rad/s/√Hz: gyroscope white noise plus unmodelled scale errors (tuned, docs/accuracy.md)
   double gyr_bias_rw = 2e-5;         ///< rad/s/√s: random-walk density of the bias, v_xg in eq. (22)
   double gyr_bias_lambda = 0.0;      ///< 1/s: correlation factor λ_xg of eq. (4); 0 = pure random walk
   double gyr_bias_sigma0 = 0.01;     ///< rad/s: initial std of the gyroscope bias (no still window)
   double gyr_range = 0.0;            ///< rad/s: full-scale range; 0 = unknown (no saturation check)
   double gyr_saturated_noise = 0.1;  ///< rad/s/√Hz: gyroscope noise used while an axis is at its range
   // --- accelerometer, eq. (5), (23), (24) ---
-  double acc_noise = 0.5;         ///< m/s²/√Hz: white noise plus linear acceleration allowance (tuned)
-  double acc_bias_rw = 1e-6;      ///< m/s²/√s: random-walk density of the bias, v_xa in eq. (24) (sigma0 = rw = 0 freezes x_a)
-  double acc_bias_lambda = 0.0;   ///< 1/s: correlation factor λ_xa of eq. (5)
-  double acc_bias_sigma0 = 0.01;  ///< m/s²: initial std of the accelerometer bias (small: x_a nearly frozen, docs/accuracy.md)
-  double gravity = 9.81;          ///< m/s²: local gravity |g_n|
+  double acc_noise = 0.5;  ///< m/s²/√Hz: white noise plus linear acceleration allowance (tuned)
+  double acc_bias_rw =
+      1e-6;  ///< m/s²/√s: random-walk density of the bias, v_xa in eq. (24) (sigma0 = rw = 0 freezes x_a)
+  double acc_bias_lambda = 0.0;  ///< 1/s: correlation factor λ_xa of eq. (5)
+  double acc_bias_sigma0 =
+      0.01;  ///< m/s²: initial std of the accelerometer bias (small: x_a nearly frozen, docs/accuracy.md)
+  double gravity = 9.81;  ///< m/s²: local gravity |g_n|
   // --- magnetometer, eq. (6), (7), (25), (26) ---
   double mag_noise = 3.0;        ///< µT/√Hz: white noise plus indoor field inhomogeneity (tuned)
   double mag_bias_rw = 0.01;     ///< µT/√s: random-walk density of x_m, v_xm in eq. (26)
@@ -66,7 +70,7 @@ struct Ekf21Params {
   bool covariance_inflation = true;  ///< second step on; false = one-step EKF (plain eq. (16)-(18))
   double inflation_gate = 11.34;     ///< NIS above which S is inflated (χ²(3) 99 % quantile)
   // --- additions beyond the paper (docs/ekf21.md says why) ---
-  bool mag_heading_only = true;      ///< magnetometer corrects heading (and x_m) only, never tilt
+  bool mag_heading_only = true;  ///< magnetometer corrects heading (and x_m) only, never tilt
   /// s: time constant of a first-order low-pass of the specific force in the earth frame (rotated with
   /// the current estimate) before the accelerometer update; linear acceleration, whose earth-frame
   /// mean is Δv/T, is averaged out. 0 = raw samples (the paper).
@@ -79,11 +83,11 @@ struct Ekf21Params {
   bool mag_rejection = true;         ///< skip the mag update when the field's norm or dip is off
   double mag_norm_tolerance = 0.05;  ///< relative deviation of |m - x_m| from |m_n| accepted (or 3σ of x_m)
   double mag_dip_tolerance_deg = 5.0;  ///< deviation of the dip from δ still accepted, degrees
-  double mag_ref_rw = 0.002;        ///< µT/√s: random walk of the earth field m_n (m_N, m_U states)
-  double mag_accept_time = 120.0;   ///< s: a field off its reference this long becomes the new reference
+  double mag_ref_rw = 0.002;           ///< µT/√s: random walk of the earth field m_n (m_N, m_U states)
+  double mag_accept_time = 120.0;      ///< s: a field off its reference this long becomes the new reference
   double mag_recovery_time = 0.3;      ///< s: after a disturbance, the field must be back this long
-  double heading_reset_deg = 15.0;  ///< deg: heading off the (undisturbed) field by more than this ...
-  double heading_reset_time = 2.0;  ///< s: ... for this long is re-initialised from the field (0° = off)
+  double heading_reset_deg = 15.0;     ///< deg: heading off the (undisturbed) field by more than this ...
+  double heading_reset_time = 2.0;     ///< s: ... for this long is re-initialised from the field (0° = off)
   // --- initialisation, §3.8 ---
   double init_window = 1.0;              ///< s: length of the still window used for initialisation
   double init_max_wait = 10.0;           ///< s: give up waiting for a still window after this long
@@ -123,10 +127,11 @@ struct Ekf21State {
   long win_n = 0, win_mag_n = 0;
   T ref_norm_sum = T(0), ref_dip_sum = T(0);  ///< running sums for m_n when starting in motion
   long ref_n = 0;
-  T mag_bad_time = T(0);       ///< s the field has been off its reference without interruption
+  T mag_bad_time = T(0);                    ///< s the field has been off its reference without interruption
   T lp_mag_norm = T(0), lp_mag_dip = T(0);  ///< low-passed |m - x_m| and dip (1 s), for re-acceptance
   T mag_ok_time = T(1e9);
-  T heading_off_time = T(0);   ///< s the heading has been far off the field's (re-acquisition)  ///< s since the field was last off its reference
+  T heading_off_time = T(0);  ///< s the heading has been far off the field's (re-acquisition)  ///< s since
+                              ///< the field was last off its reference
   // rest detection
   T rest_time = T(0);
   Vec3<T> rest_acc_ref = Vec3<T>::Zero();
@@ -240,7 +245,8 @@ class Ekf21 {
   void computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag);
   std::uint32_t step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt);
   bool healthy() const;
-  bool headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body, T dt);  ///< covariance finite with non-negative variances, state finite
+  bool headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body,
+                        T dt);  ///< covariance finite with non-negative variances, state finite
 
   Ekf21Params p_;
   Coeffs c_{};

@@ -1,8 +1,7 @@
 // Runs the installed library's filter on a level, still sensor and checks it reads roll = pitch = 0.
-#include <orient/ekf21.hpp>
-
 #include <cmath>
 #include <cstdio>
+#include <orient/ekf21.hpp>
 
 int main() {
   orient::Ekf21d ekf;
