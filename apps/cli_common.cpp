@@ -136,23 +136,8 @@ Remap parseRemap(std::string_view spec) {
 // ---- filter ----------------------------------------------------------------------------------------------
 
 FilterKind parseFilterKind(std::string_view s) {
-  const std::string l = lower(s);
-  if (l == "ekf21") return FilterKind::Ekf21;
-  if (l == "madgwick") return FilterKind::Madgwick;
-  if (l == "mahony") return FilterKind::Mahony;
-  throw UsageError(fmt::format("unknown filter '{}'; valid: ekf21, madgwick, mahony", s));
-}
-
-const char* filterName(FilterKind k) noexcept {
-  switch (k) {
-    case FilterKind::Ekf21:
-      return "ekf21";
-    case FilterKind::Madgwick:
-      return "madgwick";
-    case FilterKind::Mahony:
-      return "mahony";
-  }
-  return "?";
+  // Case-insensitive on the command line; the names and the error are the library's.
+  return orient::parseFilterKind(lower(s));
 }
 
 void addFilterOptions(CLI::App& app, FilterOptions& o) {

@@ -22,6 +22,7 @@
 
 #include "orient/calibration.hpp"
 #include "orient/ekf21.hpp"
+#include "orient/evaluate.hpp"
 #include "orient/io.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
@@ -66,7 +67,7 @@ struct Remap {
 Remap parseRemap(std::string_view spec);
 
 // ---- filter selection -------------------------------------------------------------------------------
-enum class FilterKind { Ekf21, Madgwick, Mahony };
+using orient::FilterKind;  // one filter-selection type, shared with the library (evaluate.hpp)
 
 /// Options as given on the command line (filled by CLI11).
 struct FilterOptions {
@@ -91,7 +92,7 @@ struct FilterConfig {
 /// Apply --params (file first), then every --set in order, then --frame. Throws UsageError / IoError.
 FilterConfig resolveFilter(const FilterOptions& o);
 FilterKind parseFilterKind(std::string_view s);
-[[nodiscard]] const char* filterName(FilterKind k) noexcept;
+using orient::filterName;
 
 /// The output columns of `orient run`, in order (t, qw..qz, roll_deg.., wx.., lax.., fx.., bgx..,
 /// bax.., bmx.., flags).

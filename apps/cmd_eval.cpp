@@ -40,17 +40,7 @@ void writeTextFile(const std::string& path, const std::string& text) {
 
 orient::FilterConfig toLibConfig(const FilterConfig& c, bool no_mag) {
   orient::FilterConfig r;
-  switch (c.kind) {
-    case FilterKind::Ekf21:
-      r.kind = orient::FilterKind::Ekf21;
-      break;
-    case FilterKind::Madgwick:
-      r.kind = orient::FilterKind::Madgwick;
-      break;
-    case FilterKind::Mahony:
-      r.kind = orient::FilterKind::Mahony;
-      break;
-  }
+  r.kind = c.kind;
   r.ekf = c.ekf21;
   r.madgwick = c.madgwick;
   r.mahony = c.mahony;
