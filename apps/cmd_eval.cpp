@@ -82,12 +82,11 @@ void evalDataset(const EvalCliOptions& o) {
   const FilterConfig fc = resolveFilter(o.filter);
   if (fc.q0) warn("eval: --q0 is ignored with --dataset (every trial initialises from its data)");
   const orient::FilterConfig cfg = toLibConfig(fc, o.no_mag);
-  const BroadDataset ds = loadBroadDataset(o.dataset, o.trials);
-  if (ds.trials.empty()) throw DataError(o.dataset, "no trial file of trials.json found in this folder");
   EvalOptions eo;
   eo.threads = o.threads;
   eo.keep_series = !o.series.empty();
-  const DatasetEvaluation ev = evaluateDataset(ds, cfg, eo);
+  const DatasetEvaluation ev = evaluateDatasetDir(o.dataset, o.trials, cfg, eo);
+  if (ev.trials.empty()) throw DataError(o.dataset, "no trial file of trials.json found in this folder");
   if (!o.quiet) {
     std::cout << fmt::format("filter {}: {} trials ({} listed trials absent), mean RMSE in degrees\n",
                              filterName(cfg.kind), ev.trials.size(), ev.missing.size());

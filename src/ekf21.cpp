@@ -64,7 +64,7 @@ void Ekf21<T>::setup() {
   c_.rest_gyr = T(p_.rest_gyr_threshold);
   c_.rest_acc = T(p_.rest_acc_threshold);
   c_.rest_n2 = c_.gyr_n2;
-  c_.cos_tol_hi = T(0);
+  c_.cos_heading_reset = std::cos(deg2rad(T(std::clamp(p_.heading_reset_deg, 0.0, 180.0))));
 }
 
 template <typename T>
@@ -194,11 +194,11 @@ void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
     dq = QuatT(ch, sh / th * phi(0), sh / th * phi(1), sh / th * phi(2));
     const T a = T(2) * sh * sh / (th * th), bcoef = (th - T(2) * sh * ch) / (th * th * th);
     const Mat3<T> K = skew(phi);
-    Jr = Mat3<T>::Identity() - a * K + bcoef * (K * K);
+    Jr = Mat3<T>::Identity() - a * K + bcoef * K.lazyProduct(K);
   }
   s_.q_earth_body = (s_.q_earth_body * dq).normalized();  // eq. (9)
   const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
-  const Mat3<T> A = -dt * R * Jr;  // ∂η'/∂x_g of eq. (19), exact
+  const Mat3<T> A = (-dt) * R.lazyProduct(Jr);  // ∂η'/∂x_g of eq. (19), exact
 
   T phi_g, q_g, phi_a, q_a, phi_m, q_m;
   gaussMarkov(T(p_.gyr_bias_lambda), c_.gyr_rw2, dt, &phi_g, &q_g);  // eq. (22)
@@ -206,27 +206,28 @@ void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
   gaussMarkov(T(p_.mag_bias_lambda), c_.mag_rw2, dt, &phi_m, &q_m);  // eq. (26)
 
   MatP& P = s_.P;
-  // F P Fᵀ by blocks (docs/performance.md). With D = diag(φ_g I, φ_a I, φ_m I, I₂) on the 11 states
-  // after η and M = the η rows of F P = P_η,: + A P_g,: (3×14):
-  //   η,η block  = M_η + M_g Aᵀ (symmetrised),   η,rest block = M_rest D (mirrored below η),
+  // F P Fᵀ by blocks (docs/performance.md), in column form so that every product runs down
+  // contiguous columns. With D = diag(φ_g I, φ_a I, φ_m I, I₂) on the 11 states after η and
+  // Mt = (the η rows of F P)ᵀ = P_:,η + P_:,g Aᵀ (14×3):
+  //   η,η block  = (Mt_η + A Mt_g)ᵀ (symmetrised),   rest,η block = D Mt_rest (mirrored above η),
   //   rest,rest  = D P_rest,rest D.
   // Products are lazy (coefficient-based, unrolled): for these sizes Eigen would otherwise go
   // through its general GEMM kernel (packing, blocking), which costs more than the arithmetic.
-  Eigen::Matrix<T, 3, 14> M = P.template topRows<3>();
-  M.noalias() += A.lazyProduct(P.template middleRows<3>(3));
-  Mat3<T> Pee = M.template leftCols<3>();
-  Pee.noalias() += M.template middleCols<3>(3).lazyProduct(A.transpose());
+  Eigen::Matrix<T, 14, 3> Mt = P.template leftCols<3>();
+  Mt.noalias() += P.template middleCols<3>(3).lazyProduct(A.transpose());
+  Mat3<T> Pee = Mt.template topRows<3>();
+  Pee.noalias() += A.lazyProduct(Mt.template middleRows<3>(3));
   const T phis[3] = {phi_g, phi_a, phi_m};
   for (int b = 0; b < 3; ++b) {
     if (phis[b] == T(1)) continue;
     const int o = 3 + 3 * b;
     P.template block<3, 11>(o, 3) *= phis[b];
     P.template block<11, 3>(3, o) *= phis[b];
-    M.template middleCols<3>(o) *= phis[b];
+    Mt.template middleRows<3>(o) *= phis[b];
   }
   P.template topLeftCorner<3, 3>() = T(0.5) * (Pee + Pee.transpose());
-  P.template topRightCorner<3, 11>() = M.template rightCols<11>();
-  P.template bottomLeftCorner<11, 3>() = M.template rightCols<11>().transpose();
+  P.template bottomLeftCorner<11, 3>() = Mt.template bottomRows<11>();
+  P.template topRightCorner<3, 11>() = Mt.template bottomRows<11>().transpose();
   // + G Q Gᵀ
   const T qeta = (saturated ? c_.gyr_sat_n2 : c_.gyr_n2) * dt;
   for (int i = 0; i < 3; ++i) {
@@ -274,19 +275,38 @@ Vec3<T> solveLower(const Chol3<T>& L, const Vec3<T>& e) {
   return Vec3<T>(z0, z1, z2);
 }
 
-// P ← P − W Wᵀ (P symmetric 14×14, W 14×3), computing only the lower triangle, in fixed-size,
-// vectorisable column pairs (rows j..13 of columns j, j+1), then mirroring it: 112 of the 196
-// entries are computed, and P stays exactly symmetric.
+// P ← P − W Wᵀ (P symmetric 14×14, W 14×3). Only the lower triangle is computed, in fixed-size,
+// vectorisable column pairs (rows j..13 of columns j, j+1: 112 of the 196 entries, 2×2 diagonal
+// tiles included), then the strictly upper 2×2 tiles are copied from their transposes, unrolled
+// (a loop over single entries, strided, cost more than the arithmetic it saved; the full square
+// costs 75 % more flops). P stays exactly symmetric.
 template <typename T, int J = 0>
 void subtractSymmetricOuter(Eigen::Matrix<T, 14, 14>* P, const Eigen::Matrix<T, 14, 3>& W) {
   if constexpr (J < 14) {
     constexpr int n = 14 - J;
-    P->template block<n, 2>(J, J).noalias() -=
-        W.template bottomRows<n>().lazyProduct(W.template middleRows<2>(J).transpose());
+    for (int c = 0; c < 2; ++c) {
+      auto col = P->col(J + c).template tail<n>();
+      col.noalias() -= W.col(0).template tail<n>() * W(J + c, 0) + W.col(1).template tail<n>() * W(J + c, 1) +
+                       W.col(2).template tail<n>() * W(J + c, 2);
+    }
     subtractSymmetricOuter<T, J + 2>(P, W);
-  } else {
-    for (int j = 1; j < 14; ++j) {
-      for (int i = 0; i < j; ++i) (*P)(i, j) = (*P)(j, i);
+  }
+}
+
+// Upper 2×2 tiles (J, I), I > J, from the lower tiles (I, J).
+template <typename T, int J = 0, int I = 2>
+void mirrorLowerTiles(Eigen::Matrix<T, 14, 14>* P) {
+  if constexpr (J < 12) {
+    if constexpr (I < 14) {
+      Eigen::Matrix<T, 14, 14>& M = *P;
+      const T a = M(I, J), b = M(I + 1, J), c = M(I, J + 1), d = M(I + 1, J + 1);
+      M(J, I) = a;
+      M(J, I + 1) = b;
+      M(J + 1, I) = c;
+      M(J + 1, I + 1) = d;
+      mirrorLowerTiles<T, J, I + 2>(P);
+    } else {
+      mirrorLowerTiles<T, J + 2, J + 4>(P);
     }
   }
 }
@@ -306,23 +326,28 @@ void subtractSymmetricOuter(Eigen::Matrix<T, 14, 14>* P, const Eigen::Matrix<T, 
 // symmetric to the last bit (each (i,j) and (j,i) sum the same products); z = L⁻¹ ε gives
 // d² = zᵀ z and δx = K ε = W z. C and S use only the non-zero blocks and columns of H.
 template <typename T>
-T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>& H_eta, int b,
+T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned eta_cols, int b,
                               const Eigen::Matrix<T, 3, 2>* H_ref, T r_var, bool* inflated) {
   using MatNx3 = Eigen::Matrix<T, 14, 3>;
   MatP& P = s_.P;
   const int bo = 3 * b;
-  // C = P Hᵀ and S = H C + R over the non-zero blocks of H (zero columns of H_eta skipped: all of
-  // them for the zero-rate update, two of three for the heading-only magnetometer).
+  // C = P Hᵀ and S = H C + R over the non-zero blocks of H, as column axpys down contiguous,
+  // fixed-size columns of P (C.col(c) += P.col(k) H(c, k)): Eigen's lazy products over these
+  // transposed operands measured slower (docs/performance.md).
   MatNx3 C = P.template middleCols<3>(bo);
-  bool eta_col[3];
-  for (int k = 0; k < 3; ++k) {
-    eta_col[k] = !H_eta.col(k).isZero(T(0));
-    if (eta_col[k]) C.noalias() += P.col(k) * H_eta.col(k).transpose();
+  // Only the η columns in eta_cols (bit k: column k of H_eta is not zero) enter.
+  if (!H_eta) eta_cols = 0;
+  for (int c = 0; c < 3; ++c) {
+    for (int k = 0; k < 3; ++k) {
+      if (eta_cols & (1u << k)) C.col(c).noalias() += P.col(k) * (*H_eta)(c, k);
+    }
+    if (H_ref) {
+      for (int k = 0; k < 2; ++k) C.col(c).noalias() += P.col(12 + k) * (*H_ref)(c, k);
+    }
   }
-  if (H_ref) C.noalias() += P.template rightCols<2>().lazyProduct(H_ref->transpose());
   Mat3<T> S = C.template middleRows<3>(bo);
   for (int k = 0; k < 3; ++k) {
-    if (eta_col[k]) S.noalias() += H_eta.col(k) * C.row(k);
+    if (eta_cols & (1u << k)) S.noalias() += H_eta->col(k).lazyProduct(C.row(k));
   }
   if (H_ref) S.noalias() += H_ref->lazyProduct(C.template bottomRows<2>());
   for (int k = 0; k < 3; ++k) S(k, k) += r_var;
@@ -343,12 +368,16 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>& H_eta, int b,
     *inflated = true;
   }
   // W = C L⁻ᵀ, column by column (W Lᵀ = C)
+  // (reciprocals: three scalar divisions instead of 21 vector ones)
+  const T i00 = T(1) / L.l00, i11 = T(1) / L.l11, i22 = T(1) / L.l22;
   MatNx3 W;
-  W.col(0) = C.col(0) / L.l00;
-  W.col(1) = (C.col(1) - L.l10 * W.col(0)) / L.l11;
-  W.col(2) = (C.col(2) - L.l20 * W.col(0) - L.l21 * W.col(1)) / L.l22;
-  const Eigen::Matrix<T, 14, 1> dx = W * z;  // eq. (16), K ε = W z
-  subtractSymmetricOuter(&P, W);             // eq. (18), Joseph form = P − W Wᵀ
+  W.col(0) = C.col(0) * i00;
+  W.col(1) = (C.col(1) - L.l10 * W.col(0)) * i11;
+  W.col(2) = (C.col(2) - L.l20 * W.col(0) - L.l21 * W.col(1)) * i22;
+  const Eigen::Matrix<T, 14, 1> dx =
+      W.col(0) * z(0) + W.col(1) * z(1) + W.col(2) * z(2);  // eq. (16), K ε = W z
+  subtractSymmetricOuter(&P, W);                            // eq. (18), Joseph form = P − W Wᵀ
+  mirrorLowerTiles(&P);
   applyCorrection(dx);
   return nis;
 }
@@ -498,7 +527,9 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     if (saturated) flags |= kFlagGyrSaturated;
   }
 
-  const bool incoming_healthy = healthy();  // checked again after the updates (divergence guard)
+  // A state from setState() is checked before use; otherwise it is the one this step left healthy.
+  const bool incoming_healthy = !state_given_ || healthy(true);
+  state_given_ = false;
   // First-order low-pass of the raw samples for the still tests (init window, rest detection).
   if (!s_.lp_started) {
     s_.lp_gyr = gyr;
@@ -528,9 +559,10 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       acc_meas = R.transpose() * s_.lp_acc_earth + s_.bias_acc;
     }
     const Vec3T eps = acc_meas - (R.transpose() * g_up + s_.bias_acc);
-    const Mat3<T> H = R.transpose() * skew(g_up);
+    // Rᵀ [g_up×]: its third column is zero (g_up × e_z = 0), so only η columns 0, 1 enter.
+    const Mat3<T> H = R.transpose().lazyProduct(skew(g_up));
     bool inflated = false;
-    s_.nis_acc = measurementUpdate(eps, H, 2, nullptr, c_.acc_n2 / dt, &inflated);
+    s_.nis_acc = measurementUpdate(eps, &H, 0b011u, 2, nullptr, c_.acc_n2 / dt, &inflated);
     if (inflated) flags |= kFlagAccInflated | kFlagAccDisturbed;
   } else {
     flags |= kFlagAccSkipped;
@@ -575,14 +607,14 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       flags |= kFlagReinitialised;
     } else {
       const Vec3T eps = m - (Rm.transpose() * s_.mag_ref_earth + s_.bias_mag);
-      Mat3<T> H = Rm.transpose() * skew(s_.mag_ref_earth);
+      const Mat3<T> H = Rm.transpose().lazyProduct(skew(s_.mag_ref_earth));
       // Heading only: η is in the earth frame, so its z component is the rotation about the
       // vertical; dropping the x, y columns keeps the field from tilting the estimate.
-      if (p_.mag_heading_only) H.template leftCols<2>().setZero();
+      const unsigned eta_cols = p_.mag_heading_only ? 0b100u : 0b111u;
       bool inflated = false;
       // ∂h/∂(m_N, m_U) = R̃ᵀ [e_north, e_up]
       const Eigen::Matrix<T, 3, 2> Href = Rm.transpose().template rightCols<2>();
-      s_.nis_mag = measurementUpdate(eps, H, 3, &Href, c_.mag_n2 / dt, &inflated);
+      s_.nis_mag = measurementUpdate(eps, &H, eta_cols, 3, &Href, c_.mag_n2 / dt, &inflated);
       if (inflated) flags |= kFlagMagInflated;
     }
   }
@@ -598,13 +630,13 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     }
     if (s_.rest_time >= T(p_.rest_time)) {
       bool inflated = false;
-      measurementUpdate(gyr - s_.bias_gyr, Mat3<T>::Zero(), 1, nullptr, c_.rest_n2 / dt, &inflated);
+      measurementUpdate(gyr - s_.bias_gyr, nullptr, 0u, 1, nullptr, c_.rest_n2 / dt, &inflated);
       flags |= kFlagStill;
     }
   }
   // Divergence guard: a covariance that is no longer finite or has a negative variance, or a
   // non-finite state, cannot be repaired by further updates: start over from this sample.
-  if (!healthy() || !incoming_healthy) {
+  if (!healthy(s_.samples % 16 == 0) || !incoming_healthy) {
     reset();
     initialiseFrom(acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, Vec3T::Zero(), T(0));
     flags |= kFlagReinitialised | kFlagInitialising;
@@ -623,11 +655,14 @@ bool Ekf21<T>::headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_bod
   // Horizontal direction of the measured field in the earth frame, against north (0 = north,
   // positive towards east).
   const Vec3T m_earth = R * mag_corrected_body;
-  const T horiz = std::hypot(m_earth(0), m_earth(1));
+  const T horiz = std::sqrt(m_earth(0) * m_earth(0) + m_earth(1) * m_earth(1));
   if (!(horiz > T(0.2) * std::abs(s_.mag_ref_earth(1)))) return false;
-  const T alpha = std::atan2(m_earth(0), m_earth(1));
-  s_.heading_off_time = std::abs(alpha) > deg2rad(T(p_.heading_reset_deg)) ? s_.heading_off_time + dt : T(0);
+  // |α| > heading_reset_deg, with α the angle of the field's horizontal part from north, is
+  // cos α < cos(heading_reset_deg): no atan2 unless the heading is reset.
+  const bool off = m_earth(1) < c_.cos_heading_reset * horiz;
+  s_.heading_off_time = off ? s_.heading_off_time + dt : T(0);
   if (s_.heading_off_time < T(p_.heading_reset_time)) return false;
+  const T alpha = std::atan2(m_earth(0), m_earth(1));
   // Rotating the earth frame by α about the vertical brings the field to north: q̃ ← Rz(α) ⊗ q̃.
   s_.q_earth_body = (QuatT(Eigen::AngleAxis<T>(alpha, Vec3T::UnitZ())) * s_.q_earth_body).normalized();
   const T hs = deg2rad(T(p_.init_heading_sigma_deg));
@@ -644,12 +679,18 @@ bool Ekf21<T>::headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_bod
 }
 
 template <typename T>
-bool Ekf21<T>::healthy() const {
+bool Ekf21<T>::healthy(bool full) const {
   // One vectorised sum: it is non-finite iff any term is (an overflow of finite terms to Inf
-  // would also be a diverged state).
-  const T sum = s_.P.sum() + s_.q_earth_body.coeffs().sum() + s_.bias_gyr.sum() + s_.bias_acc.sum() +
-                s_.bias_mag.sum() + s_.mag_ref_earth.sum();
-  return std::isfinite(sum) && (s_.P.diagonal().array() >= T(0)).all();
+  // would also be a diverged state). Every sample checks the state and the variances; the whole
+  // covariance every 16th sample (and for a state given by setState()): a non-finite covariance
+  // entry reaches the diagonal within two samples anyway (the time update mixes the x_g rows into
+  // η, and every measurement update adds W(i,:)² to each variance), so the bound on detection is
+  // 16 samples, and the cost is a 14-term instead of a 196-term sum per sample.
+  const auto var = s_.P.diagonal().array();
+  T sum = s_.q_earth_body.coeffs().sum() + s_.bias_gyr.sum() + s_.bias_acc.sum() + s_.bias_mag.sum() +
+          s_.mag_ref_earth.sum() + var.sum();
+  if (full) sum += s_.P.sum();
+  return std::isfinite(sum) && (var >= T(0)).all();
 }
 
 template <typename T>

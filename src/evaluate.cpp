@@ -5,9 +5,12 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
 #include <fstream>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <ostream>
 #include <sstream>
@@ -140,7 +143,11 @@ TrialEvaluation evaluateTrial(const FilterConfig& config, const BroadTrial& tria
   return r;
 }
 
-BroadDataset loadBroadDataset(const std::filesystem::path& dir, std::span<const std::string> only) {
+namespace {
+
+// Which trials of DIR/trials.json to read (their files exist) and which are missing.
+BroadDataset planDataset(const std::filesystem::path& dir, std::span<const std::string> only,
+                         std::vector<std::string>* names) {
   BroadDataset ds;
   ds.dir = dir;
   const std::filesystem::path tj = dir / "trials.json";
@@ -152,14 +159,104 @@ BroadDataset loadBroadDataset(const std::filesystem::path& dir, std::span<const 
         std::none_of(only.begin(), only.end(), [&](const std::string& p) { return name.rfind(p, 0) == 0; })) {
       continue;
     }
-    const std::filesystem::path f = dir / (name + ".hdf5");
-    if (!std::filesystem::is_regular_file(f)) {
+    if (!std::filesystem::is_regular_file(dir / (name + ".hdf5"))) {
       ds.missing.push_back(name);
       continue;
     }
-    ds.trials.push_back(LoadedTrial{name, readBroad(f.string())});
+    names->push_back(name);
   }
   return ds;
+}
+
+void aggregate(const BroadTrials& structure, DatasetEvaluation* ev) {
+  std::map<std::string, Rmse> per;
+  for (const auto& t : ev->trials) per[t.name] = t.rmse;
+  ev->groups = groupMeans(structure, per);
+  for (const auto& g : structure.groups) {
+    if (ev->groups.count(g)) ev->group_order.push_back(g);
+  }
+}
+
+unsigned workerCount(unsigned requested, std::size_t trials) {
+  const unsigned nt = requested ? requested : std::max(1u, std::thread::hardware_concurrency());
+  return std::min<unsigned>(nt, static_cast<unsigned>(std::max<std::size_t>(1, trials)));
+}
+
+}  // namespace
+
+BroadDataset loadBroadDataset(const std::filesystem::path& dir, std::span<const std::string> only) {
+  std::vector<std::string> names;
+  BroadDataset ds = planDataset(dir, only, &names);
+  for (std::string& name : names) {
+    const std::string f = (dir / (name + ".hdf5")).string();
+    ds.trials.push_back(LoadedTrial{std::move(name), readBroad(f)});
+  }
+  return ds;
+}
+
+// Loading and filtering overlap: this thread reads the trials in order (the HDF5 library is not
+// thread-safe, so it is the only one that touches it) and hands each to the worker threads as
+// soon as it is read; a trial's data is freed when it has been scored.
+DatasetEvaluation evaluateDatasetDir(const std::filesystem::path& dir, std::span<const std::string> only,
+                                     const FilterConfig& config, const EvalOptions& opt) {
+  std::vector<std::string> names;
+  const BroadDataset plan = planDataset(dir, only, &names);
+  const std::size_t n = names.size();
+  DatasetEvaluation ev;
+  ev.missing = plan.missing;
+  ev.trials.resize(n);
+  std::vector<std::unique_ptr<BroadTrial>> data(n);
+  std::mutex mu;
+  std::condition_variable cv;
+  std::size_t loaded = 0, next = 0;
+  bool failed = false;
+  std::exception_ptr error;
+  auto fail = [&](std::exception_ptr e) {
+    const std::lock_guard<std::mutex> lk(mu);
+    if (!failed) error = e;
+    failed = true;
+    cv.notify_all();
+  };
+  auto worker = [&]() {
+    for (;;) {
+      std::size_t i;
+      {
+        std::unique_lock<std::mutex> lk(mu);
+        cv.wait(lk, [&] { return failed || next < loaded || next >= n; });
+        if (failed || next >= n) return;
+        i = next++;
+      }
+      try {
+        ev.trials[i] = evaluateTrial(config, *data[i], names[i], opt.keep_series);
+        data[i].reset();
+      } catch (...) {
+        fail(std::current_exception());
+        return;
+      }
+    }
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<std::thread> pool;
+  const unsigned nt = workerCount(opt.threads, n);
+  for (unsigned k = 0; k < nt; ++k) pool.emplace_back(worker);
+  for (std::size_t i = 0; i < n; ++i) {
+    try {
+      auto t = std::make_unique<BroadTrial>(readBroad((dir / (names[i] + ".hdf5")).string()));
+      const std::lock_guard<std::mutex> lk(mu);
+      if (failed) break;
+      data[i] = std::move(t);
+      ++loaded;
+      cv.notify_all();
+    } catch (...) {
+      fail(std::current_exception());
+      break;
+    }
+  }
+  for (auto& th : pool) th.join();
+  ev.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (error) std::rethrow_exception(error);
+  aggregate(plan.structure, &ev);
+  return ev;
 }
 
 DatasetEvaluation evaluateDataset(const BroadDataset& ds, const FilterConfig& config,
@@ -167,8 +264,7 @@ DatasetEvaluation evaluateDataset(const BroadDataset& ds, const FilterConfig& co
   DatasetEvaluation ev;
   ev.missing = ds.missing;
   ev.trials.resize(ds.trials.size());
-  unsigned nt = opt.threads ? opt.threads : std::max(1u, std::thread::hardware_concurrency());
-  nt = std::min<unsigned>(nt, static_cast<unsigned>(std::max<std::size_t>(1, ds.trials.size())));
+  const unsigned nt = workerCount(opt.threads, ds.trials.size());
   std::atomic<std::size_t> next{0};
   std::exception_ptr error;
   std::atomic<bool> failed{false};
@@ -193,12 +289,7 @@ DatasetEvaluation evaluateDataset(const BroadDataset& ds, const FilterConfig& co
   }
   ev.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (error) std::rethrow_exception(error);
-  std::map<std::string, Rmse> per;
-  for (const auto& t : ev.trials) per[t.name] = t.rmse;
-  ev.groups = groupMeans(ds.structure, per);
-  for (const auto& g : ds.structure.groups) {
-    if (ev.groups.count(g)) ev.group_order.push_back(g);
-  }
+  aggregate(ds.structure, &ev);
   return ev;
 }
 

@@ -176,3 +176,30 @@ TEST(Evaluate, RealBroadTrialIfPresent) {
   EXPECT_LT(e.trials[0].rmse.total_deg, 3.0);
   EXPECT_GT(e.trials[0].rmse.n, 10000u);
 }
+
+// Loading overlapped with filtering gives the same scores as loading first, for 1 and 2 workers.
+TEST(Evaluate, OverlappedLoadingMatchesLoadThenScore) {
+  const std::filesystem::path dir = std::filesystem::path(ORIENT_SHARED_DIR) / "data" / "broad";
+  if (!std::filesystem::exists(dir / "trials.json")) GTEST_SKIP() << "BROAD data not found in " << dir;
+  const std::vector<std::string> only = {"01_", "05_", "10_", "29_"};
+  const DatasetEvaluation ref = evaluateDataset(loadBroadDataset(dir, only), FilterConfig{});
+  for (unsigned threads : {1u, 2u}) {
+    EvalOptions o;
+    o.threads = threads;
+    const DatasetEvaluation e = evaluateDatasetDir(dir, only, FilterConfig{}, o);
+    ASSERT_EQ(e.trials.size(), 3u);
+    EXPECT_EQ(e.missing, ref.missing);
+    for (std::size_t i = 0; i < e.trials.size(); ++i) {
+      EXPECT_EQ(e.trials[i].name, ref.trials[i].name);
+      EXPECT_EQ(e.trials[i].rmse.total_deg, ref.trials[i].rmse.total_deg);
+    }
+    EXPECT_EQ(e.group_order, ref.group_order);
+  }
+  // A folder without trials.json is an error naming the file.
+  try {
+    (void)evaluateDatasetDir(dir / "nope", {}, FilterConfig{});
+    FAIL() << "no exception";
+  } catch (const IoError& err) {
+    EXPECT_NE(std::string(err.what()).find("trials.json"), std::string::npos);
+  }
+}

@@ -211,7 +211,11 @@ class Ekf21 {
   bool initialised() const { return s_.initialised; }
 
   const Ekf21State<T>& getState() const { return s_; }
-  void setState(const Ekf21State<T>& s) { s_ = s; }
+  /// A state that is not healthy (non-finite, negative variance) re-initialises at the next sample.
+  void setState(const Ekf21State<T>& s) {
+    s_ = s;
+    state_given_ = true;
+  }
   void reset();
   const Ekf21Params& params() const { return p_; }
   /// Change parameters at run time (the state is kept).
@@ -228,7 +232,7 @@ class Ekf21 {
  private:
   struct Coeffs {
     T gyr_n2, gyr_sat_n2, gyr_rw2, acc_n2, acc_rw2, mag_n2, mag_rw2, ref_rw2, rest_n2;
-    T gravity, gamma_scale, gate, cos_tol_hi, mag_norm_tol, dip_tol, rest_gyr, rest_acc;
+    T gravity, gamma_scale, gate, cos_heading_reset, mag_norm_tol, dip_tol, rest_gyr, rest_acc;
   };
   void setup();
   void initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, bool still, const Vec3T& gyr_mean,
@@ -237,20 +241,21 @@ class Ekf21 {
   void timeUpdate(const Vec3T& gyr, T dt, bool saturated);
   /// Generic measurement update with H = [H_eta, 0.., I (at bias block), 0..]; bias_block = 1,2,3
   /// (x_g, x_a, x_m). Returns the NIS of the first step; sets *inflated when the second step acted.
-  /// H_ref (3×2, may be null) is the block on [m_N, m_U].
-  T measurementUpdate(const Vec3T& innovation, const Mat3<T>& H_eta, int bias_block,
+  /// H_eta (3×3) and H_ref (3×2, the block on [m_N, m_U]) may be null (zero blocks); only the
+  /// columns of H_eta flagged in eta_cols (bit k = column k) are used, the others are zero.
+  T measurementUpdate(const Vec3T& innovation, const Mat3<T>* H_eta, unsigned eta_cols, int bias_block,
                       const Eigen::Matrix<T, 3, 2>* H_ref, T r_var, bool* inflated);
   void applyCorrection(const Eigen::Matrix<T, 14, 1>& dx);
   void accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag, T dt);
   void computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag);
   std::uint32_t step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt);
-  bool healthy() const;
-  bool headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body,
-                        T dt);  ///< covariance finite with non-negative variances, state finite
+  bool healthy(bool full) const;  ///< covariance finite (full: all of it), variances ≥ 0, state finite
+  bool headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body, T dt);
 
   Ekf21Params p_;
   Coeffs c_{};
   Ekf21State<T> s_;
+  bool state_given_ = false;  ///< set by setState(): the next step checks the incoming state too
 };
 
 extern template class Ekf21<double>;

@@ -103,6 +103,16 @@ struct DatasetEvaluation {
 [[nodiscard]] DatasetEvaluation evaluateDataset(const BroadDataset& dataset, const FilterConfig& config,
                                                 const EvalOptions& options = {});
 
+/// Read and score the BROAD-layout folder DIR (trials selected as for loadBroadDataset()) with
+/// reading and filtering overlapped: one thread reads the trials in order (HDF5 stays on it),
+/// options.threads workers score each as soon as it is read, and each trial's data is freed once
+/// scored. Same result as evaluateDataset(loadBroadDataset(dir, only), ...); trials empty when
+/// DIR has none of the listed trials. @throws as loadBroadDataset() and evaluateTrial().
+[[nodiscard]] DatasetEvaluation evaluateDatasetDir(const std::filesystem::path& dir,
+                                                   std::span<const std::string> only,
+                                                   const FilterConfig& config,
+                                                   const EvalOptions& options = {});
+
 /// Human-readable table: one row per group, then one per trial (total/heading/inclination RMSE, deg).
 [[nodiscard]] std::string formatEvaluationTable(const DatasetEvaluation& eval);
 /// JSON document {"filter": ..., "trials": {name: {total_deg, heading_deg, inclination_deg, n}},
