@@ -46,7 +46,8 @@ if(ORIENT_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "ORIENT_FUZZ needs clang (CC=clang CXX=clang++)")
   endif()
-  target_compile_options(orient_warnings INTERFACE -fsanitize=fuzzer-no-link,address,undefined -g)
+  target_compile_options(orient_warnings INTERFACE -fsanitize=fuzzer-no-link,address,undefined -g
+                                                   -fno-sanitize-recover=all)
   target_link_options(orient_warnings INTERFACE -fsanitize=address,undefined)
 endif()
 

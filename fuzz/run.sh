@@ -5,6 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_EACH=${1:-600}
+# FUZZ_TARGETS="hdf5 ekf21" runs only those targets (default: all four)
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DORIENT_FUZZ=ON \
   -DORIENT_BUILD_TESTS=OFF -DORIENT_BUILD_BENCH=OFF -DORIENT_BUILD_PYTHON=OFF -DORIENT_BUILD_APPS=OFF >/dev/null
 cmake --build build-fuzz -j2 >/dev/null
@@ -30,7 +31,7 @@ import struct,sys
 vals=[0.0,0.0,0.0, 0.0,0.0,9.81, 20.0,0.0,-40.0, 0.01]*8
 open('$work/ekf21/still','wb').write(struct.pack('<%dd'%len(vals),*vals))"
 echo '{"gyr_noise": 0.005, "frame": "enu", "dip_deg": null}' > "$work/params_json/seed.json"
-for t in csv hdf5 ekf21 params_json; do
+for t in ${FUZZ_TARGETS:-csv hdf5 ekf21 params_json}; do
   bin=build-fuzz/bin/fuzz_$t
   [ -x "$bin" ] || continue
   echo "== fuzz_$t for $SECONDS_EACH s"
@@ -38,6 +39,10 @@ for t in csv hdf5 ekf21 params_json; do
   # libhdf5 itself leaks a few bytes on some corrupt files (the stack is entirely inside
   # libhdf5_serial, our handles are RAII-closed): leak detection off for that target only.
   [ "$t" = hdf5 ] && extra="-detect_leaks=0"
+  # libhdf5 asks malloc for absurd sizes (2^63 bytes) on some corrupt files and handles the NULL
+  # it gets from a real malloc (readBroad then reports the file as corrupt): let ASan's malloc
+  # return NULL too instead of aborting.
+  export ASAN_OPTIONS=allocator_may_return_null=1
   "$bin" $extra -max_total_time="$SECONDS_EACH" -timeout=10 -rss_limit_mb=2048 -artifact_prefix=fuzz/artifacts/ \
     -print_final_stats=1 "$work/$t" 2>&1 | grep -E "^stat::|Done|ERROR|SUMMARY|crash-|timeout-" || true
   echo "corpus files: $(ls "$work/$t" | wc -l)"

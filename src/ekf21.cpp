@@ -65,6 +65,7 @@ void Ekf21<T>::setup() {
   c_.rest_acc = T(p_.rest_acc_threshold);
   c_.rest_n2 = c_.gyr_n2;
   c_.cos_heading_reset = std::cos(deg2rad(T(std::clamp(p_.heading_reset_deg, 0.0, 180.0))));
+  c_.cos_tilt_reset = std::cos(deg2rad(T(std::clamp(p_.tilt_reset_deg, 0.0, 180.0))));
 }
 
 template <typename T>
@@ -486,8 +487,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
   std::uint32_t flags = has_mag ? 0u : std::uint32_t(kFlagNoMag);
   const bool finite = allFinite(gyr) && allFinite(acc) && (!has_mag || allFinite(m)) && std::isfinite(dt);
   if (!finite || (s_.initialised && !(dt > T(0)))) {
-    s_.flags = flags | kFlagRejected | (s_.init_done ? 0u : std::uint32_t(kFlagInitialising));
-    return s_.flags;
+    return finish(flags | kFlagRejected | (s_.init_done ? 0u : std::uint32_t(kFlagInitialising)));
   }
   const T an = acc.norm();
   const bool acc_ok = an > T(0.5) * c_.gravity && an < T(5) * c_.gravity;
@@ -495,13 +495,12 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
 
   if (s_.initialised && dt > T(p_.max_dt)) {
     // A gap beyond any sensible propagation: start over (§3.8 again), keeping the parameters.
-    reset();
+    restart();
     flags |= kFlagReinitialised;
   }
   if (!s_.initialised) {
     if (!acc_ok && !s_.q0_given) {
-      s_.flags = flags | kFlagAccSkipped | kFlagInitialising;
-      return s_.flags;
+      return finish(flags | kFlagAccSkipped | kFlagInitialising);
     }
     initialiseFrom(acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, Vec3T::Zero(), T(0));
     s_.dt_mean = T(0);
@@ -509,8 +508,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     s_.last_gyr = gyr;
     s_.last_acc = acc;
     s_.last_mag = m;
-    s_.flags = flags | kFlagInitialising;
-    return s_.flags;
+    return finish(flags | kFlagInitialising);
   }
 
   // Gap detection: dt far above the running mean period is propagated with the real dt and flagged.
@@ -564,6 +562,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     bool inflated = false;
     s_.nis_acc = measurementUpdate(eps, &H, 0b011u, 2, nullptr, c_.acc_n2 / dt, &inflated);
     if (inflated) flags |= kFlagAccInflated | kFlagAccDisturbed;
+    if (tiltReacquire(dt)) flags |= kFlagReinitialised;
   } else {
     flags |= kFlagAccSkipped;
   }
@@ -637,7 +636,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
   // Divergence guard: a covariance that is no longer finite or has a negative variance, or a
   // non-finite state, cannot be repaired by further updates: start over from this sample.
   if (!healthy(s_.samples % 16 == 0) || !incoming_healthy) {
-    reset();
+    restart();
     initialiseFrom(acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, Vec3T::Zero(), T(0));
     flags |= kFlagReinitialised | kFlagInitialising;
   }
@@ -645,8 +644,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
   s_.last_gyr = gyr;
   s_.last_acc = acc;
   s_.last_mag = m;
-  s_.flags = flags;
-  return flags;
+  return finish(flags);
 }
 
 template <typename T>
@@ -676,6 +674,95 @@ bool Ekf21<T>::headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_bod
   s_.P.template block<3, 3>(9, 9).diagonal().setConstant(T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0));
   s_.heading_off_time = T(0);
   return true;
+}
+
+// Tilt re-acquisition (beyond the paper; the accelerometer's counterpart of headingReacquire):
+// the low-passed earth-frame specific force is vertical up to Δv/τ for any bounded motion, so a
+// tilt that stays far off it for tilt_reset_time (a wrong initial orientation, a state set from
+// outside, a long saturation) is an error the gated update corrects only slowly (its gain is
+// inflated away). The estimate is then rotated, about the horizontal axis, by the angle between
+// the two; heading is kept, x_g goes back to its value from before, the tilt variances start over.
+template <typename T>
+bool Ekf21<T>::tiltReacquire(T dt) {
+  if (!(p_.tilt_reset_deg > 0) || !(p_.acc_lowpass_tau > 0) || !s_.init_done) return false;
+  const Vec3T& f = s_.lp_acc_earth;
+  const T fn = f.norm();
+  if (!(fn > T(0.5) * c_.gravity)) return false;
+  const bool off = f(2) < c_.cos_tilt_reset * fn;
+  if (off && s_.tilt_off_time == T(0)) s_.tilt_onset_bias_gyr = s_.bias_gyr;
+  s_.tilt_off_time = off ? s_.tilt_off_time + dt : T(0);
+  if (s_.tilt_off_time < T(p_.tilt_reset_time)) return false;
+  // The new tilt comes from the latest specific force (low-passed with rest_filter_tau only: the
+  // earth-frame low-pass lags the error it detected), rotated into the earth frame with the
+  // current estimate; the rotation taking it to e_z is applied in the earth frame, q̃ ← q_c ⊗ q̃,
+  // and the earth-frame low-pass restarts from it.
+  const Vec3T up_earth = s_.q_earth_body * (s_.lp_acc - s_.bias_acc);
+  if (!(up_earth.norm() > T(0.5) * c_.gravity)) return false;
+  const QuatT qc = QuatT::FromTwoVectors(up_earth, Vec3T::UnitZ());
+  s_.q_earth_body = (qc * s_.q_earth_body).normalized();
+  s_.lp_acc_earth = qc * up_earth;  // the low-pass starts over from this sample (its history lags)
+  const T ts = deg2rad(T(p_.init_tilt_sigma_deg));
+  s_.P.template topRows<2>().setZero();
+  s_.P.template leftCols<2>().setZero();
+  s_.P(0, 0) = s_.P(1, 1) = ts * ts;
+  // While the tilt was wrong the updates pushed part of the error into x_g: back to its value
+  // from before (its covariance is kept).
+  s_.bias_gyr = s_.tilt_onset_bias_gyr;
+  s_.tilt_off_time = T(0);
+  return true;
+}
+
+template <typename T>
+void Ekf21<T>::restart() {
+  const Ekf21State<T> old = s_;
+  reset();
+  s_.samples = old.samples;
+  s_.n_rejected = old.n_rejected;
+  s_.n_reinitialised = old.n_reinitialised;
+  s_.n_still = old.n_still;
+  s_.n_mag_disturbed = old.n_mag_disturbed;
+  s_.n_acc_disturbed = old.n_acc_disturbed;
+  s_.n_gyr_saturated = old.n_gyr_saturated;
+  s_.n_gap = old.n_gap;
+}
+
+template <typename T>
+std::uint32_t Ekf21<T>::finish(std::uint32_t flags) {
+  s_.flags = flags;
+  s_.n_rejected += (flags & kFlagRejected) ? 1 : 0;
+  s_.n_reinitialised += (flags & kFlagReinitialised) ? 1 : 0;
+  s_.n_still += (flags & kFlagStill) ? 1 : 0;
+  s_.n_mag_disturbed += (flags & (kFlagMagDisturbed | kFlagMagInflated)) ? 1 : 0;
+  s_.n_acc_disturbed += (flags & kFlagAccDisturbed) ? 1 : 0;
+  s_.n_gyr_saturated += (flags & kFlagGyrSaturated) ? 1 : 0;
+  s_.n_gap += (flags & kFlagGap) ? 1 : 0;
+  return flags;
+}
+
+template <typename T>
+Ekf21Diagnostics<T> Ekf21<T>::diagnostics() const {
+  Ekf21Diagnostics<T> d;
+  const std::uint32_t f = s_.flags;
+  d.flags = f;
+  d.initialising = (f & kFlagInitialising) != 0;
+  d.still = (f & kFlagStill) != 0;
+  d.mag_disturbed = (f & (kFlagMagDisturbed | kFlagMagInflated)) != 0;
+  d.acc_disturbed = (f & kFlagAccDisturbed) != 0;
+  d.rejected = (f & kFlagRejected) != 0;
+  d.reinitialised = (f & kFlagReinitialised) != 0;
+  d.gyr_saturated = (f & kFlagGyrSaturated) != 0;
+  d.gap = (f & kFlagGap) != 0;
+  d.nis_acc = s_.nis_acc;
+  d.nis_mag = s_.nis_mag;
+  d.samples = s_.samples;
+  d.rejected_samples = s_.n_rejected;
+  d.reinitialisations = s_.n_reinitialised;
+  d.still_samples = s_.n_still;
+  d.mag_disturbed_samples = s_.n_mag_disturbed;
+  d.acc_disturbed_samples = s_.n_acc_disturbed;
+  d.gyr_saturated_samples = s_.n_gyr_saturated;
+  d.gap_samples = s_.n_gap;
+  return d;
 }
 
 template <typename T>

@@ -106,6 +106,10 @@ std::vector<ParamInfo> makeEkf21Table() {
                      "re-initialised from the field; 0 = never"),
       ORIENT_PARAM_D(P, heading_reset_time, "s", 0.0, 1e6,
                      "how long the heading must be that far off before it is re-initialised"),
+      ORIENT_PARAM_D(P, tilt_reset_deg, "deg", 0.0, 180.0,
+                     "tilt off the low-passed specific force by more than this (for tilt_reset_time) is "
+                     "re-initialised from it; 0 = off"),
+      ORIENT_PARAM_D(P, tilt_reset_time, "s", 0.0, 1e6, "see tilt_reset_deg"),
       ORIENT_PARAM_D(P, init_window, "s", 0.0, 1e6, "length of the still window used for initialisation"),
       ORIENT_PARAM_D(P, init_max_wait, "s", 0.0, 1e9, "give up waiting for a still window after this long"),
       ORIENT_PARAM_D(P, init_tilt_sigma_deg, "deg", 0.0, 180.0,

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cstdio>
 #include <random>
 
@@ -407,6 +408,86 @@ TEST(Ekf21Robust, QuaternionStaysUnit) {
     worst = std::max(worst, std::abs(f.getState().q_earth_body.norm() - 1.0));
   }
   EXPECT_LT(worst, 1e-12);
+}
+
+// The diagnostics struct decodes the last sample's flags and counts what happened; the counts
+// survive an automatic re-initialisation and are cleared by reset().
+TEST(Ekf21Robust, DiagnosticsDecodeAndCount) {
+  Ekf21Params p;
+  p.gyr_range = 2.0;
+  Ekf21d f(p);
+  const Vec3d acc(0, 0, 9.81), mag(0, 25, -43);
+  for (int i = 0; i < 300; ++i) f.update(Vec3d::Zero(), acc, mag, i ? 0.01 : 0.0);
+  auto d = f.diagnostics();
+  EXPECT_TRUE(d.still);  // 3 s still: rest detected
+  EXPECT_FALSE(d.initialising);
+  EXPECT_EQ(d.samples, 300u);
+  EXPECT_GT(d.still_samples, 100u);
+  EXPECT_EQ(d.rejected_samples, 0u);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  f.update(Vec3d(nan, 0, 0), acc, mag, 0.01);
+  d = f.diagnostics();
+  EXPECT_TRUE(d.rejected);
+  EXPECT_EQ(d.flags & kFlagRejected, std::uint32_t(kFlagRejected));
+  EXPECT_EQ(d.rejected_samples, 1u);
+  f.update(Vec3d(2.5, 0, 0), acc, mag, 0.01);
+  EXPECT_TRUE(f.diagnostics().gyr_saturated);
+  f.update(Vec3d::Zero(), acc, mag, 0.5);
+  EXPECT_TRUE(f.diagnostics().gap);
+  f.update(Vec3d::Zero(), acc, Vec3d(0, 60, -80), 0.01);  // field far off its reference
+  d = f.diagnostics();
+  EXPECT_TRUE(d.mag_disturbed);
+  EXPECT_GE(d.nis_acc, 0.0);
+  f.update(Vec3d::Zero(), acc, mag, 5.0);  // beyond max_dt: automatic re-initialisation
+  d = f.diagnostics();
+  EXPECT_TRUE(d.reinitialised);
+  EXPECT_EQ(d.reinitialisations, 1u);
+  EXPECT_EQ(d.rejected_samples, 1u);  // kept across the re-initialisation
+  EXPECT_EQ(d.gyr_saturated_samples, 1u);
+  EXPECT_EQ(d.gap_samples, 1u);
+  EXPECT_EQ(d.samples, 305u);
+  f.reset();
+  d = f.diagnostics();
+  EXPECT_EQ(d.samples, 0u);
+  EXPECT_EQ(d.rejected_samples + d.reinitialisations + d.still_samples, 0u);
+}
+
+// A tilt far off the accelerometer for tilt_reset_time is re-initialised from it (heading kept);
+// without the re-acquisition the gated update takes much longer to remove it.
+TEST(Ekf21Robust, SustainedTiltInconsistencyReinitialisesTilt) {
+  const Vec3d acc(0, 0, 9.81), mag(0, 25, -43);  // level, facing north
+  auto run = [&](double reset_deg, int* reinit_at) {
+    Ekf21Params p;
+    p.tilt_reset_deg = reset_deg;
+    Ekf21d f(p);
+    for (int i = 0; i < 300; ++i) f.update(Vec3d::Zero(), acc, mag, i ? 0.01 : 0.0);
+    // Corrupt the state: 60° of roll (as a glitch or a wrong setState would).
+    auto s = f.getState();
+    s.q_earth_body = Quatd(Eigen::AngleAxisd(60.0 * kD2R, Vec3d::UnitY())) * s.q_earth_body;
+    f.setState(s);
+    *reinit_at = -1;
+    for (int i = 0; i < 800; ++i) {  // 8 s, still
+      const auto fl = f.update(Vec3d::Zero(), acc, mag, 0.01);
+      if ((fl & kFlagReinitialised) && *reinit_at < 0) *reinit_at = i;
+    }
+    // inclination error: the angle between the estimated and the true vertical (body frame)
+    const Vec3d up_est = f.quaternion().conjugate() * Vec3d::UnitZ();
+    std::printf("  tilt reset %.0f deg: total error %.2f deg, inclination %.2f deg\n", reset_deg,
+                angleBetween(f.quaternion(), Quatd::Identity()) / kD2R,
+                std::acos(std::clamp(up_est.z(), -1.0, 1.0)) / kD2R);
+    return std::acos(std::clamp(up_est.z(), -1.0, 1.0));
+  };
+  int at_on = 0, at_off = 0;
+  const double err_on = run(30.0, &at_on), err_off = run(0.0, &at_off);
+  std::printf(
+      "60 deg tilt error, inclination after 8 s: %.2f deg with re-acquisition (at sample %d), %.2f deg "
+      "without\n",
+      err_on / kD2R, at_on, err_off / kD2R);
+  EXPECT_GE(at_on, 300);  // after tilt_reset_time (3 s) and the earth-frame low-pass lag, not before
+  EXPECT_LE(at_on, 450);
+  EXPECT_LT(err_on, 1.0 * kD2R);
+  EXPECT_EQ(at_off, -1);
+  EXPECT_GT(err_off, 2.0 * err_on);
 }
 
 TEST(Ekf21Robust, GyroSaturationGapsAndLongGaps) {

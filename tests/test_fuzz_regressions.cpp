@@ -45,3 +45,16 @@ TEST(FuzzRegression, Hdf5ImplausibleShapeIsADataError) {
     EXPECT_NE(std::string(e.what()).find("hdf5_huge_shape.hdf5"), std::string::npos) << e.what();
   }
 }
+
+// fuzz_hdf5: a corrupt file on which libhdf5's metadata cache (H5C_protect) asks malloc for 2^63
+// bytes. A real malloc returns NULL, libhdf5 fails the open and readBroad reports the file as
+// corrupt (ASan needs allocator_may_return_null=1 to behave the same; .ci/run and fuzz/run.sh set it).
+TEST(FuzzRegression, Hdf5AbsurdMetadataAllocationIsADataError) {
+  try {
+    (void)orient::readBroad(kDir + "hdf5_huge_metadata_alloc.hdf5");
+    FAIL() << "expected an error";
+  } catch (const orient::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("hdf5_huge_metadata_alloc.hdf5"), std::string::npos) << e.what();
+    EXPECT_GE(e.exit_code(), 3);
+  }
+}

@@ -88,6 +88,8 @@ struct Ekf21Params {
   double mag_recovery_time = 0.3;      ///< s: after a disturbance, the field must be back this long
   double heading_reset_deg = 15.0;     ///< deg: heading off the (undisturbed) field by more than this ...
   double heading_reset_time = 2.0;     ///< s: ... for this long is re-initialised from the field (0° = off)
+  double tilt_reset_deg = 30.0;        ///< deg: tilt off the low-passed specific force by more than this ...
+  double tilt_reset_time = 3.0;  ///< s: ... for this long is re-initialised from it, heading kept (0° = off)
   // --- initialisation, §3.8 ---
   double init_window = 1.0;              ///< s: length of the still window used for initialisation
   double init_max_wait = 10.0;           ///< s: give up waiting for a still window after this long
@@ -140,6 +142,31 @@ struct Ekf21State {
   bool lp_started = false;
   std::uint32_t flags = 0;    ///< flags of the last sample
   std::uint64_t samples = 0;  ///< samples processed (including rejected)
+  T tilt_off_time = T(0);     ///< s the tilt has been far off the low-passed specific force
+  Vec3<T> tilt_onset_bias_gyr = Vec3<T>::Zero();  ///< x_g when the tilt went off (restored on re-acquisition)
+  /// Running counts of samples by what happened (Ekf21Diagnostics); kept across automatic
+  /// re-initialisations, cleared by reset().
+  std::uint64_t n_rejected = 0, n_reinitialised = 0, n_still = 0, n_mag_disturbed = 0, n_acc_disturbed = 0,
+                n_gyr_saturated = 0, n_gap = 0;
+};
+
+/// What the filter detected and did at the last sample (the flags, decoded), its innovation
+/// statistics, and running counts since the last reset() (Ekf21::diagnostics()).
+template <typename T>
+struct Ekf21Diagnostics {
+  std::uint32_t flags = 0;           ///< the bit mask (kFlag...), also the CLI's `flags` column
+  bool initialising = false;         ///< no stationary initialisation yet (kFlagInitialising)
+  bool still = false;                ///< rest detected, zero-rate update applied (kFlagStill)
+  bool mag_disturbed = false;        ///< magnetic disturbance detected: update skipped or inflated
+  bool acc_disturbed = false;        ///< external acceleration detected: update inflated or skipped
+  bool rejected = false;             ///< sample rejected (NaN/Inf, dt <= 0), state untouched
+  bool reinitialised = false;        ///< filter (or its heading / tilt) re-initialised at this sample
+  bool gyr_saturated = false;        ///< a gyroscope axis at its range
+  bool gap = false;                  ///< dt far above the nominal period
+  T nis_acc = T(0), nis_mag = T(0);  ///< normalised innovation squared of the last acc / mag update
+  std::uint64_t samples = 0;         ///< samples since reset(), rejected ones included
+  std::uint64_t rejected_samples = 0, reinitialisations = 0, still_samples = 0, mag_disturbed_samples = 0,
+                acc_disturbed_samples = 0, gyr_saturated_samples = 0, gap_samples = 0;  ///< counts
 };
 
 /// Input of the batch call: N samples as contiguous row-major (N×3) arrays.
@@ -208,6 +235,8 @@ class Ekf21 {
   std::uint32_t flags() const { return s_.flags; }
   T nisAcc() const { return s_.nis_acc; }
   T nisMag() const { return s_.nis_mag; }
+  /// The last sample's flags decoded, the NIS of the last updates and the running counts.
+  Ekf21Diagnostics<T> diagnostics() const;
   bool initialised() const { return s_.initialised; }
 
   const Ekf21State<T>& getState() const { return s_; }
@@ -232,7 +261,8 @@ class Ekf21 {
  private:
   struct Coeffs {
     T gyr_n2, gyr_sat_n2, gyr_rw2, acc_n2, acc_rw2, mag_n2, mag_rw2, ref_rw2, rest_n2;
-    T gravity, gamma_scale, gate, cos_heading_reset, mag_norm_tol, dip_tol, rest_gyr, rest_acc;
+    T gravity, gamma_scale, gate, cos_heading_reset, cos_tilt_reset, mag_norm_tol, dip_tol, rest_gyr,
+        rest_acc;
   };
   void setup();
   void initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, bool still, const Vec3T& gyr_mean,
@@ -251,6 +281,9 @@ class Ekf21 {
   std::uint32_t step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt);
   bool healthy(bool full) const;  ///< covariance finite (full: all of it), variances ≥ 0, state finite
   bool headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body, T dt);
+  bool tiltReacquire(T dt);
+  void restart();  ///< reset() keeping the running counts (automatic re-initialisation)
+  std::uint32_t finish(std::uint32_t flags);  ///< store and count the flags of this sample
 
   Ekf21Params p_;
   Coeffs c_{};
