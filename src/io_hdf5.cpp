@@ -101,8 +101,10 @@ class BroadFile {
                                                                           std::size_t& n) const {
     Handle ds = openDataset(name);
     const std::vector<hsize_t> dims = datasetDims(ds, name);
-    const std::string expected =
-        "(" + (n == npos ? std::string("N") : std::to_string(n)) + ", " + std::to_string(Cols) + ")";
+    // (built with append: operator+ chains trigger a false -Wrestrict in GCC 12's libstdc++)
+    std::string expected = "(";
+    expected.append(n == npos ? std::string("N") : std::to_string(n)).append(", ");
+    expected.append(std::to_string(Cols)).append(")");
     if (dims.size() != 2 || dims[1] != static_cast<hsize_t>(Cols) || (n != npos && dims[0] != n))
       throw DataError(path_, "dataset '" + std::string(name) + "' has shape " + shapeString(dims) +
                                  ", expected " + expected);
@@ -232,6 +234,15 @@ class BroadFile {
     const H5T_class_t cls = H5Tget_class(t.get());
     if (cls != H5T_FLOAT && cls != H5T_INTEGER)
       throw DataError(path_, "dataset '" + std::string(name) + "' is not numeric (expected float64)");
+    // A corrupt type can claim elements of gigabytes, which libhdf5 would then try to convert
+    // (found by fuzz_hdf5: 15 s and 4 GB for a 4.6 KB file): numbers are at most 8 bytes here.
+    const std::size_t size = H5Tget_size(t.get());
+    if (size < 1 || size > 8 || H5Tget_precision(t.get()) > 64) {
+      std::string msg = "dataset '";
+      msg.append(name).append("' has a ").append(std::to_string(size));
+      msg.append("-byte number type (expected float64): the file is corrupt or not a BROAD file");
+      throw DataError(path_, msg);
+    }
   }
 
   std::string path_;

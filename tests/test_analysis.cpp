@@ -7,6 +7,7 @@
 #include <functional>
 #include <limits>
 #include <numbers>
+#include <ostream>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -69,6 +70,12 @@ struct SineCase {
   double bin_offset;  // f0 = (100 + bin_offset)·df
   Window window;
 };
+
+// Printed by GoogleTest in test names and failures; without it GoogleTest dumps the struct's raw
+// bytes, padding included (valgrind: use of uninitialised values).
+void PrintTo(const SineCase& c, std::ostream* os) {
+  *os << "bin_offset " << c.bin_offset << ", window " << static_cast<int>(c.window);
+}
 
 class SinePsd : public ::testing::TestWithParam<SineCase> {};
 

@@ -1,6 +1,7 @@
 // Inputs found by the fuzzers (fuzz/), kept as regression tests.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <string>
 
 #include "orient/io.hpp"
@@ -57,4 +58,19 @@ TEST(FuzzRegression, Hdf5AbsurdMetadataAllocationIsADataError) {
     EXPECT_NE(std::string(e.what()).find("hdf5_huge_metadata_alloc.hdf5"), std::string::npos) << e.what();
     EXPECT_GE(e.exit_code(), 3);
   }
+}
+
+// fuzz_hdf5 (a timeout): a 4.6 KB file whose imu_acc has a float type of 4,294,967,166 bytes per
+// element; libhdf5 spent 15 s and 4 GB converting it before failing. readBroad now refuses number
+// types wider than 8 bytes before reading.
+TEST(FuzzRegression, Hdf5HugeElementTypeIsRefusedQuickly) {
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    (void)orient::readBroad(kDir + "hdf5_huge_element_type.hdf5");
+    FAIL() << "expected an error";
+  } catch (const orient::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("imu_acc"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("byte number type"), std::string::npos) << e.what();
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 2.0);
 }

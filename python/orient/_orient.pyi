@@ -128,6 +128,9 @@ class Ekf21:
     def nis_mag(self) -> float: ...
     @property
     def initialised(self) -> bool: ...
+    @property
+    def diagnostics(self) -> dict[str, Any]:
+        """Last sample's flags decoded, NIS of the last updates, running counts since reset()."""
 
 class Madgwick:
     """Madgwick gradient-descent AHRS. Madgwick(rate [Hz], beta=0.1 [rad/s])."""

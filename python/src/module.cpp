@@ -1202,6 +1202,35 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
       "nis_mag", [](PyEkf21& self) { return self.f.nisMag(); }, "NIS of the last magnetometer update.");
   ekf.def_property_readonly(
       "initialised", [](PyEkf21& self) { return self.f.initialised(); }, "Whether a first estimate exists.");
+  ekf.def_property_readonly(
+      "diagnostics",
+      [](PyEkf21& self) {
+        const auto d = self.f.diagnostics();
+        py::dict r;
+        r["flags"] = d.flags;
+        r["initialising"] = d.initialising;
+        r["still"] = d.still;
+        r["mag_disturbed"] = d.mag_disturbed;
+        r["acc_disturbed"] = d.acc_disturbed;
+        r["rejected"] = d.rejected;
+        r["reinitialised"] = d.reinitialised;
+        r["gyr_saturated"] = d.gyr_saturated;
+        r["gap"] = d.gap;
+        r["nis_acc"] = d.nis_acc;
+        r["nis_mag"] = d.nis_mag;
+        r["samples"] = d.samples;
+        r["rejected_samples"] = d.rejected_samples;
+        r["reinitialisations"] = d.reinitialisations;
+        r["still_samples"] = d.still_samples;
+        r["mag_disturbed_samples"] = d.mag_disturbed_samples;
+        r["acc_disturbed_samples"] = d.acc_disturbed_samples;
+        r["gyr_saturated_samples"] = d.gyr_saturated_samples;
+        r["gap_samples"] = d.gap_samples;
+        return r;
+      },
+      "The last sample's flags decoded (initialising, still, mag_disturbed, acc_disturbed, rejected, "
+      "reinitialised, gyr_saturated, gap), the NIS of the last updates and running counts since reset() "
+      "(*_samples, reinitialisations), as a dict.");
 
   bindBaseline<orient::Madgwick<double>>(
       m, "Madgwick",

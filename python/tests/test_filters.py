@@ -250,6 +250,13 @@ def test_nan_samples_are_flagged_not_fatal(arrays):
     assert np.array_equal(r["quat"][50], r["quat"][49])  # state untouched by the rejected sample
     assert np.all(np.isfinite(r["quat"])) and np.all(np.isfinite(r["bias_gyr"]))
     assert "rejected" in orient.flag_names(r["flags"][50])
+    # the diagnostics count the two rejected samples (and the NaN fields skip the magnetometer)
+    f = orient.Ekf21(rate=100)
+    f.update_batch(gyr, acc, mag)
+    d = f.diagnostics
+    assert d["rejected_samples"] == 2 + (len(gyr) - 150)
+    assert d["samples"] == len(gyr)
+    assert d["rejected"] == bool(f.flags & orient.FLAG_REJECTED)
     # baselines keep a finite estimate too
     for cls in (orient.Madgwick, orient.Mahony):
         q = cls(rate=100).update_batch(gyr, acc, mag)["quat"]
