@@ -111,6 +111,7 @@ class BroadFile {
     checkNumeric(ds, name);
     n = static_cast<std::size_t>(dims[0]);
     Eigen::Matrix<double, Eigen::Dynamic, Cols, Eigen::RowMajor> m(static_cast<Eigen::Index>(n), Cols);
+    checkStorage(ds, name, static_cast<hsize_t>(n) * Cols);
     if (n > 0 && H5Dread(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, m.data()) < 0)
       throw DataError(path_, "cannot read dataset '" + std::string(name) + "' as float64");
     return m;
@@ -127,6 +128,7 @@ class BroadFile {
     const H5T_class_t cls = H5Tget_class(ftype.get());
     std::vector<std::uint8_t> flags(n, 0);
     if (n == 0) return flags;
+    checkStorage(ds, name, static_cast<hsize_t>(n));
     if (cls == H5T_ENUM || cls == H5T_BITFIELD) {
       // h5py stores bool as an enum over int8 {FALSE=0, TRUE=1}: read the raw base integers.
       Handle mtype(H5Tget_native_type(ftype.get(), H5T_DIR_ASCEND), H5Tclose);
@@ -227,6 +229,28 @@ class BroadFile {
       throw DataError(path_, msg);
     }
     return dims;
+  }
+
+  // A compact dataset carries its data in the object header, a contiguous one (once written) in one
+  // block: fewer stored bytes than the shape needs is a corrupt file, on which libhdf5 1.10 copies
+  // from a null buffer (found by fuzz_hdf5: a segfault in H5Dread). Chunked storage may be sparse
+  // (unwritten chunks read as the fill value) and is not checked.
+  void checkStorage(const Handle& ds, const char* name, hsize_t elements) const {
+    Handle pl(H5Dget_create_plist(ds.get()), H5Pclose);
+    Handle t(H5Dget_type(ds.get()), H5Tclose);
+    const H5D_layout_t layout = pl.valid() ? H5Pget_layout(pl.get()) : H5D_LAYOUT_ERROR;
+    const hsize_t need = elements * static_cast<hsize_t>(t.valid() ? H5Tget_size(t.get()) : 0);
+    const hsize_t stored = H5Dget_storage_size(ds.get());
+    if (layout == H5D_LAYOUT_ERROR || (layout == H5D_COMPACT && stored < need) ||
+        (layout == H5D_CONTIGUOUS && stored != 0 && stored < need)) {
+      std::string msg = "dataset '";
+      msg.append(name)
+          .append("' stores ")
+          .append(std::to_string(stored))
+          .append(" bytes where its shape needs ");
+      msg.append(std::to_string(need)).append(": the file is corrupt");
+      throw DataError(path_, msg);
+    }
   }
 
   void checkNumeric(const Handle& ds, const char* name) const {

@@ -74,3 +74,15 @@ TEST(FuzzRegression, Hdf5HugeElementTypeIsRefusedQuickly) {
   }
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 2.0);
 }
+
+// fuzz_hdf5: imu_mag with compact layout and 0 stored bytes for its 16×3 doubles; libhdf5 1.10's
+// H5Dread then memcpy'd from a null buffer (a segfault). readBroad checks the stored size first.
+TEST(FuzzRegression, Hdf5CompactDatasetWithoutDataIsADataError) {
+  try {
+    (void)orient::readBroad(kDir + "hdf5_compact_without_data.hdf5");
+    FAIL() << "expected an error";
+  } catch (const orient::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("imu_mag"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("corrupt"), std::string::npos) << e.what();
+  }
+}
