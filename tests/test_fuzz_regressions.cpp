@@ -86,3 +86,19 @@ TEST(FuzzRegression, Hdf5CompactDatasetWithoutDataIsADataError) {
     EXPECT_NE(std::string(e.what()).find("corrupt"), std::string::npos) << e.what();
   }
 }
+
+// fuzz_hdf5, FOUND AND NOT FIXED: a corrupt dataset object header on which libhdf5 1.10.8's
+// H5Dopen2 reads 262,146 bytes past a heap buffer (ASan: heap-buffer-overflow inside
+// H5O_msg_read) and, in a Release build, segfaults — inside the library, before any check of ours
+// can run. The fix on our side would be to read HDF5 files in a separate process (posix_spawn of a
+// reader, so that a crash of libhdf5 becomes a DataError); until then this test stays disabled
+// (run it with --gtest_also_run_disabled_tests) and the input documents the crash. CSV input is
+// not affected. fuzz/README.md lists it.
+TEST(FuzzRegression, DISABLED_Hdf5LibraryHeaderOverreadEndsInAnError) {
+  try {
+    (void)orient::readBroad(kDir + "hdf5_libhdf5_header_overread.hdf5");
+    FAIL() << "expected an error";
+  } catch (const orient::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("hdf5_libhdf5_header_overread.hdf5"), std::string::npos) << e.what();
+  }
+}
