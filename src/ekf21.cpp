@@ -714,28 +714,24 @@ bool Ekf21<T>::tiltReacquire(T dt) {
 
 template <typename T>
 void Ekf21<T>::restart() {
-  const Ekf21State<T> old = s_;
+  const std::uint64_t samples = s_.samples;
+  const typename Ekf21State<T>::Counts counts = s_.counts;
   reset();
-  s_.samples = old.samples;
-  s_.n_rejected = old.n_rejected;
-  s_.n_reinitialised = old.n_reinitialised;
-  s_.n_still = old.n_still;
-  s_.n_mag_disturbed = old.n_mag_disturbed;
-  s_.n_acc_disturbed = old.n_acc_disturbed;
-  s_.n_gyr_saturated = old.n_gyr_saturated;
-  s_.n_gap = old.n_gap;
+  s_.samples = samples;
+  s_.counts = counts;
 }
 
 template <typename T>
 std::uint32_t Ekf21<T>::finish(std::uint32_t flags) {
   s_.flags = flags;
-  s_.n_rejected += (flags & kFlagRejected) ? 1 : 0;
-  s_.n_reinitialised += (flags & kFlagReinitialised) ? 1 : 0;
-  s_.n_still += (flags & kFlagStill) ? 1 : 0;
-  s_.n_mag_disturbed += (flags & (kFlagMagDisturbed | kFlagMagInflated)) ? 1 : 0;
-  s_.n_acc_disturbed += (flags & kFlagAccDisturbed) ? 1 : 0;
-  s_.n_gyr_saturated += (flags & kFlagGyrSaturated) ? 1 : 0;
-  s_.n_gap += (flags & kFlagGap) ? 1 : 0;
+  auto& c = s_.counts;
+  c.rejected += (flags & kFlagRejected) ? 1 : 0;
+  c.reinitialised += (flags & kFlagReinitialised) ? 1 : 0;
+  c.still += (flags & kFlagStill) ? 1 : 0;
+  c.mag_disturbed += (flags & (kFlagMagDisturbed | kFlagMagInflated)) ? 1 : 0;
+  c.acc_disturbed += (flags & kFlagAccDisturbed) ? 1 : 0;
+  c.gyr_saturated += (flags & kFlagGyrSaturated) ? 1 : 0;
+  c.gap += (flags & kFlagGap) ? 1 : 0;
   return flags;
 }
 
@@ -755,13 +751,13 @@ Ekf21Diagnostics<T> Ekf21<T>::diagnostics() const {
   d.nis_acc = s_.nis_acc;
   d.nis_mag = s_.nis_mag;
   d.samples = s_.samples;
-  d.rejected_samples = s_.n_rejected;
-  d.reinitialisations = s_.n_reinitialised;
-  d.still_samples = s_.n_still;
-  d.mag_disturbed_samples = s_.n_mag_disturbed;
-  d.acc_disturbed_samples = s_.n_acc_disturbed;
-  d.gyr_saturated_samples = s_.n_gyr_saturated;
-  d.gap_samples = s_.n_gap;
+  d.rejected_samples = s_.counts.rejected;
+  d.reinitialisations = s_.counts.reinitialised;
+  d.still_samples = s_.counts.still;
+  d.mag_disturbed_samples = s_.counts.mag_disturbed;
+  d.acc_disturbed_samples = s_.counts.acc_disturbed;
+  d.gyr_saturated_samples = s_.counts.gyr_saturated;
+  d.gap_samples = s_.counts.gap;
   return d;
 }
 

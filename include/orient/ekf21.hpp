@@ -146,8 +146,10 @@ struct Ekf21State {
   Vec3<T> tilt_onset_bias_gyr = Vec3<T>::Zero();  ///< x_g when the tilt went off (restored on re-acquisition)
   /// Running counts of samples by what happened (Ekf21Diagnostics); kept across automatic
   /// re-initialisations, cleared by reset().
-  std::uint64_t n_rejected = 0, n_reinitialised = 0, n_still = 0, n_mag_disturbed = 0, n_acc_disturbed = 0,
-                n_gyr_saturated = 0, n_gap = 0;
+  struct Counts {
+    std::uint64_t rejected = 0, reinitialised = 0, still = 0, mag_disturbed = 0, acc_disturbed = 0,
+                  gyr_saturated = 0, gap = 0;
+  } counts;
 };
 
 /// What the filter detected and did at the last sample (the flags, decoded), its innovation
