@@ -41,9 +41,30 @@ for t in ${FUZZ_TARGETS:-csv hdf5 ekf21 params_json}; do
   [ "$t" = hdf5 ] && extra="-detect_leaks=0"
   # libhdf5 asks malloc for absurd sizes (2^63 bytes) on some corrupt files and handles the NULL
   # it gets from a real malloc (readBroad then reports the file as corrupt): let ASan's malloc
-  # return NULL too instead of aborting.
-  export ASAN_OPTIONS=allocator_may_return_null=1
-  "$bin" $extra -max_total_time="$SECONDS_EACH" -timeout=10 -rss_limit_mb=2048 -artifact_prefix=fuzz/artifacts/ \
-    -print_final_stats=1 "$work/$t" 2>&1 | grep -E "^stat::|Done|ERROR|SUMMARY|crash-|timeout-" || true
+  # return NULL too instead of aborting. On others it callocs ~2 GB and fails before touching it:
+  # glibc hands out lazily zeroed pages (0.03 s, 13 MB in a Release build), ASan's calloc zeroes
+  # them all (7.7 s, 2.2 GB: a libFuzzer out-of-memory); max_allocation_size_mb makes that a NULL.
+  export ASAN_OPTIONS=allocator_may_return_null=1:max_allocation_size_mb=1024
+  if [ "$t" = hdf5 ]; then
+    # libhdf5 1.10 itself crashes on some corrupt files (fuzz/README.md); readBroad() survives them
+    # by reading in a child process, but this target reads in-process so that libFuzzer sees the
+    # coverage. Restart after each crash until the time is used up, keeping the corpus; every
+    # crash input is then checked against `orient`'s child-process reader (it must end in an
+    # error message and exit status 3, never a crash).
+    start=$(date +%s)
+    restarts=0
+    while :; do
+      left=$((SECONDS_EACH - ($(date +%s) - start)))
+      [ "$left" -gt 5 ] && [ "$restarts" -lt 200 ] || break
+      "$bin" $extra -max_total_time="$left" -timeout=10 -rss_limit_mb=2048 -artifact_prefix=fuzz/artifacts/ \
+        -print_final_stats=1 "$work/$t" > "build-fuzz/fuzz_$t.$restarts.log" 2>&1 || true
+      grep -E "^stat::number_of_executed_units|SUMMARY|Test unit written" "build-fuzz/fuzz_$t.$restarts.log" || true
+      restarts=$((restarts + 1))
+    done
+    echo "runs: $restarts (a restart follows each crash)"
+  else
+    "$bin" $extra -max_total_time="$SECONDS_EACH" -timeout=10 -rss_limit_mb=2048 -artifact_prefix=fuzz/artifacts/ \
+      -print_final_stats=1 "$work/$t" 2>&1 | grep -E "^stat::|Done|ERROR|SUMMARY|crash-|timeout-" || true
+  fi
   echo "corpus files: $(ls "$work/$t" | wc -l)"
 done

@@ -5,6 +5,7 @@ add_library(orient SHARED
   simulate.cpp
   io_csv.cpp
   io_hdf5.cpp
+  io_broad_isolated.cpp
   io_writer.cpp
   analysis.cpp
   madgwick.cpp

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 
+#include "broad_detail.hpp"
 #include "orient/io.hpp"
 
 namespace orient {
@@ -144,6 +145,7 @@ class BroadFile {
         flags[i] = any ? 1 : 0;
       }
     } else if (cls == H5T_INTEGER || cls == H5T_FLOAT) {
+      checkNumeric(ds, name);
       std::vector<double> v(n);
       if (H5Dread(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0)
         throw DataError(path_, "cannot read dataset '" + std::string(name) + "'");
@@ -267,6 +269,20 @@ class BroadFile {
       msg.append("-byte number type (expected float64): the file is corrupt or not a BROAD file");
       throw DataError(path_, msg);
     }
+    // Its bits must lie inside its bytes: libhdf5's integer/float conversion reads wherever the
+    // type says (fuzz_hdf5: a SIGBUS in H5T__bit_copy on an integer type whose bits lie outside).
+    const std::size_t bits = 8 * size;
+    const std::size_t precision = H5Tget_precision(t.get());
+    const int offset = H5Tget_offset(t.get());
+    bool ok = precision >= 1 && offset >= 0 && static_cast<std::size_t>(offset) + precision <= bits;
+    if (ok && cls == H5T_FLOAT) {
+      std::size_t spos = 0, epos = 0, esize = 0, mpos = 0, msize = 0;
+      ok = H5Tget_fields(t.get(), &spos, &epos, &esize, &mpos, &msize) >= 0 && spos < bits && esize >= 1 &&
+           msize >= 1 && epos + esize <= bits && mpos + msize <= bits;
+    }
+    if (!ok)
+      throw DataError(path_, "dataset '" + std::string(name) +
+                                 "' has a number type whose bits lie outside its bytes: the file is corrupt");
   }
 
   std::string path_;
@@ -282,7 +298,7 @@ double checkedRate(double rate, const std::string& path) {
 
 }  // namespace
 
-BroadTrial readBroad(const std::string& path) {
+BroadTrial readBroadInProcess(const std::string& path) {
   QuietHdf5 quiet;
   BroadFile f(path);
   BroadTrial tr;
@@ -303,25 +319,18 @@ BroadTrial readBroad(const std::string& path) {
   return tr;
 }
 
-std::vector<ImuSample> readBroadImu(const std::string& path) {
+BroadTrial detail::readBroadImuPartInProcess(const std::string& path) {
   QuietHdf5 quiet;
   BroadFile f(path);
+  BroadTrial tr;
   std::size_t n = BroadFile::npos;
-  const MatX3RowMajor gyr = f.readMatrix<3>("imu_gyr", n);
-  const MatX3RowMajor acc = f.readMatrix<3>("imu_acc", n);
-  const MatX3RowMajor mag = f.readMatrix<3>("imu_mag", n);
-  const double rate = checkedRate(f.readDoubleAttr("sampling_rate"), path);
-  std::vector<ImuSample> out(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto r = static_cast<Eigen::Index>(i);
-    ImuSample& s = out[i];
-    s.t = static_cast<double>(i) / rate;
-    s.gyr_body = gyr.row(r).transpose();
-    s.acc_body = acc.row(r).transpose();
-    s.mag_body = mag.row(r).transpose();
-    s.has_mag = true;
-  }
-  return out;
+  tr.imu_gyr = f.readMatrix<3>("imu_gyr", n);
+  tr.imu_acc = f.readMatrix<3>("imu_acc", n);
+  tr.imu_mag = f.readMatrix<3>("imu_mag", n);
+  tr.opt_quat.resize(0, 4);
+  tr.opt_pos.resize(0, 3);
+  tr.sampling_rate = checkedRate(f.readDoubleAttr("sampling_rate"), path);
+  return tr;
 }
 
 }  // namespace orient

@@ -42,4 +42,6 @@ if(TARGET orient_cli)
   add_dependencies(test_cli orient_cli)
 endif()
 orient_add_test(test_fuzz_regressions test_fuzz_regressions.cpp)
+# the child-process reader's fault injection uses the library's internal header
+target_include_directories(test_fuzz_regressions PRIVATE ${PROJECT_SOURCE_DIR}/src)
 # [tests: add new test executables above this line]

@@ -4,6 +4,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <cstring>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -680,6 +681,54 @@ TEST(IoBroad, RealTrialShapesAndRate) {
   EXPECT_EQ(imu[k].gyr_body, tr.imu_gyr.row(static_cast<Eigen::Index>(k)).transpose());
   EXPECT_EQ(imu[k].mag_body, tr.imu_mag.row(static_cast<Eigen::Index>(k)).transpose());
   EXPECT_TRUE(imu[k].has_mag);
+}
+
+// readBroad() reads in a forked child and copies the arrays back; it must give exactly what the
+// in-process reader gives (bit for bit, NaN rows included), with and without opt_pos.
+TEST(IoBroad, ChildProcessReaderMatchesInProcess) {
+  if (!h5pyAvailable()) GTEST_SKIP() << "/usr/bin/python3 with h5py not available";
+  const fs::path d = tempDir();
+  const fs::path a = d / "full.hdf5";
+  const fs::path b = d / "nopos.hdf5";
+  const std::string py = "/usr/bin/python3 -c 'import h5py, numpy as np\n"
+                         "r = np.random.default_rng(7); n = 1001\n"
+                         "for path, pos in ((\"" + a.string() + "\", True), (\"" + b.string() + "\", False)):\n"
+                         "  f = h5py.File(path, \"w\")\n"
+                         "  for k in (\"imu_gyr\", \"imu_acc\", \"imu_mag\"): f[k] = r.normal(size=(n, 3))\n"
+                         "  q = r.normal(size=(n, 4)); q[5:9] = np.nan; f[\"opt_quat\"] = q\n"
+                         "  if pos: f[\"opt_pos\"] = r.normal(size=(n, 3))\n"
+                         "  f[\"movement\"] = r.integers(0, 2, n).astype(bool)\n"
+                         "  f.attrs[\"sampling_rate\"] = 285.714\n"
+                         "  if pos: f.attrs[\"info\"] = \"a trial, \\u00b5T\"\n"
+                         "  f.close()'";
+  ASSERT_EQ(std::system(py.c_str()), 0);
+  const auto same = [](const auto& x, const auto& y) {
+    return x.rows() == y.rows() && x.cols() == y.cols() &&
+           (x.size() == 0 || std::memcmp(x.data(), y.data(), static_cast<std::size_t>(x.size()) * sizeof(double)) == 0);
+  };
+  for (const fs::path& f : {a, b}) {
+    const BroadTrial child = readBroad(f.string());
+    const BroadTrial here = readBroadInProcess(f.string());
+    ASSERT_EQ(child.size(), 1001u) << f;
+    EXPECT_TRUE(same(child.imu_gyr, here.imu_gyr));
+    EXPECT_TRUE(same(child.imu_acc, here.imu_acc));
+    EXPECT_TRUE(same(child.imu_mag, here.imu_mag));
+    EXPECT_TRUE(same(child.opt_quat, here.opt_quat));
+    EXPECT_TRUE(std::isnan(child.opt_quat(6, 2)));
+    EXPECT_TRUE(same(child.opt_pos, here.opt_pos));
+    EXPECT_EQ(child.has_opt_pos, f == a);
+    EXPECT_EQ(child.has_opt_pos, here.has_opt_pos);
+    EXPECT_EQ(child.movement, here.movement);
+    EXPECT_EQ(child.sampling_rate, here.sampling_rate);
+    EXPECT_EQ(child.info, here.info);
+  }
+  EXPECT_EQ(readBroad(a.string()).info, "a trial, \u00b5T");
+  EXPECT_TRUE(readBroad(b.string()).info.empty());
+  const std::vector<ImuSample> imu = readBroadImu(b.string());
+  ASSERT_EQ(imu.size(), 1001u);
+  const BroadTrial here = readBroadInProcess(b.string());
+  EXPECT_EQ(imu[500].acc_body, here.imu_acc.row(500).transpose());
+  fs::remove_all(d);
 }
 
 TEST(IoBroad, NotHdf5AndMissingFile) {

@@ -245,10 +245,21 @@ struct BroadTrial {
 /// attribute (imu_gyr, imu_acc, imu_mag, opt_quat, movement, sampling_rate; named in the message), or
 /// a dataset has the wrong shape (expected vs found). HDF5's own error printing is silenced.
 /// Not thread-safe (the HDF5 library is the serial build).
+///
+/// On Linux the HDF5 library runs in a forked child process: libhdf5 1.10 itself crashes (heap
+/// over-read, segfault in H5Dopen2) on some corrupt files that fuzzing produced, and there the crash
+/// becomes a DataError naming the file ("the HDF5 library crashed reading this file ...") instead
+/// of taking the calling program down. The child hands the arrays back through an anonymous memory
+/// file; this costs a fork and one copy of the data (a few ms per BROAD trial, docs/performance.md).
 [[nodiscard]] BroadTrial readBroad(const std::string& path);
 
+/// readBroad() in the calling process, without the child process: slightly faster, same results
+/// and errors, but a file that crashes libhdf5 crashes the caller. For fuzzing (coverage must be
+/// seen in-process) and for callers that isolate the read themselves.
+[[nodiscard]] BroadTrial readBroadInProcess(const std::string& path);
+
 /// Read only imu_gyr / imu_acc / imu_mag and sampling_rate of a BROAD file as samples with
-/// t = i / sampling_rate and has_mag = true. Same errors as readBroad.
+/// t = i / sampling_rate and has_mag = true. Same errors and the same child process as readBroad.
 [[nodiscard]] std::vector<ImuSample> readBroadImu(const std::string& path);
 
 // ---- writers --------------------------------------------------------------------------------------------

@@ -1,0 +1,27 @@
+// orient — internal: the in-process BROAD readers behind readBroad() / readBroadImu().
+#pragma once
+
+#include <string>
+
+#include "orient/io.hpp"
+
+namespace orient::detail {
+
+/// imu_gyr, imu_acc, imu_mag and sampling_rate only (opt_quat, opt_pos 0 rows, movement empty).
+[[nodiscard]] BroadTrial readBroadImuPartInProcess(const std::string& path);
+
+/// A reader run by readBroadInChild().
+using BroadReader = BroadTrial (*)(const std::string& path);
+
+/// Runs `read(path)` in the reader process (forked at first use; Linux; elsewhere in this process)
+/// and returns its trial. Errors the reader throws come back as the same class with the same
+/// message (a DataError's line and column are not carried: HDF5 errors have none); a reader that
+/// dies by a signal or exits abnormally becomes a DataError naming `path`, and the next call forks
+/// a new one. Thread-safe (one request at a time). Exposed for the tests, which pass readers that
+/// crash on purpose.
+[[nodiscard]] BroadTrial readBroadInChild(const std::string& path, BroadReader read);
+
+/// Process id of the live reader process, -1 when there is none (for the tests).
+[[nodiscard]] int broadReaderPid();
+
+}  // namespace orient::detail

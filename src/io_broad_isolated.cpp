@@ -1,0 +1,499 @@
+// orient — readBroad() / readBroadImu(): the HDF5 library runs in a forked reader process.
+//
+// Why: fuzzing found corrupt files on which libhdf5 1.10 itself over-reads a heap buffer and
+// segfaults inside H5Dopen2, before any check of ours can run (fuzz/README.md). No input check on
+// our side can prevent that, so the library call runs where a crash cannot take the caller down.
+//
+// How: the first read forks a reader process that serves one request at a time over a socket
+// pair: the caller sends (reader function, path); the reader runs it, writes the trial (or the
+// error it threw) into an anonymous memory file (memfd) shared with the caller and replies with
+// the byte count; the caller copies the arrays out with pread. When the reader dies instead (a
+// signal, an abnormal exit), the caller reaps it, throws a DataError naming the file and forks a
+// new reader at the next read. The reader stays alive between reads, so its heap and the memory
+// file stay warm: on these VMs a first touch of a page costs about 12 µs, and a fresh process per
+// file cost 0.1 s per BROAD trial (docs/performance.md). It exits when the caller exits (end of
+// file on the socket) or after kIdleMs without a request.
+#include <cerrno>
+#include <csignal>
+#include <cstdint>
+#include <cstring>
+#include <mutex>
+#include <new>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+
+#include "broad_detail.hpp"
+#include "orient/io.hpp"
+
+#if defined(__linux__)
+#include <fcntl.h>
+#include <malloc.h>
+#include <poll.h>
+#include <sys/mman.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#define ORIENT_ISOLATED_HDF5 1
+#else
+#define ORIENT_ISOLATED_HDF5 0
+#endif
+
+namespace orient {
+
+#if ORIENT_ISOLATED_HDF5
+namespace {
+
+constexpr std::uint64_t kMagic = 0x3548'4454'4e45'4952ULL;  // "RIENTDH5"
+constexpr std::uint64_t kEndMagic = ~kMagic;
+constexpr int kIdleMs = 5000;                          // the reader exits after this long unused
+constexpr int kIdleExit = 0;                           // its exit status then (and on end of file)
+constexpr int kHandBackFailed = 3;                     // its exit status when the memory file fails
+constexpr std::uint64_t kShrinkBytes = 64ULL << 20;    // memory file emptied after a larger trial
+
+enum class Outcome : std::uint32_t { kOk = 0, kIoError = 1, kDataError = 2, kOther = 3 };
+
+/// Fixed-size record at the start of the memory file. Everything after it is raw bytes whose sizes
+/// the record gives; the data ends with kEndMagic so a short or stale file is detected.
+struct Header {
+  std::uint64_t magic = kMagic;
+  std::uint32_t outcome = 0;
+  std::uint32_t has_opt_pos = 0;
+  std::uint64_t n_imu = 0;       // rows of imu_gyr / imu_acc / imu_mag
+  std::uint64_t n_quat = 0;      // rows of opt_quat
+  std::uint64_t n_pos = 0;       // rows of opt_pos
+  std::uint64_t n_movement = 0;  // movement flags
+  std::uint64_t info_bytes = 0;
+  std::uint64_t file_bytes = 0;     // error: file name
+  std::uint64_t message_bytes = 0;  // error: message
+  double sampling_rate = 0.0;
+};
+static_assert(std::is_trivially_copyable_v<Header>);
+
+/// A request: which reader (a function address — valid in the reader, which is a fork of the
+/// caller) and the length of the path that follows.
+struct Request {
+  std::uintptr_t reader = 0;
+  std::uint64_t path_bytes = 0;
+};
+
+bool sendAll(int fd, const void* data, std::size_t bytes) {
+  const auto* p = static_cast<const char*>(data);
+  while (bytes > 0) {
+    const ssize_t w = ::send(fd, p, bytes, MSG_NOSIGNAL);  // no SIGPIPE when the other end is gone
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      return false;
+    }
+    p += w;
+    bytes -= static_cast<std::size_t>(w);
+  }
+  return true;
+}
+
+bool recvAll(int fd, void* data, std::size_t bytes) {
+  auto* p = static_cast<char*>(data);
+  while (bytes > 0) {
+    const ssize_t r = ::recv(fd, p, bytes, 0);
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) return false;
+    p += r;
+    bytes -= static_cast<std::size_t>(r);
+  }
+  return true;
+}
+
+// ---- the reader process ----
+
+/// Writes sequentially into the memory file from offset 0 with pwrite (its pages, once
+/// allocated, are reused by the next trial).
+class MemWriter {
+ public:
+  explicit MemWriter(int fd) : fd_(fd) {}
+  bool put(const void* data, std::size_t bytes) {
+    const auto* p = static_cast<const char*>(data);
+    while (bytes > 0) {
+      const ssize_t w = ::pwrite(fd_, p, bytes, static_cast<off_t>(offset_));
+      if (w < 0) {
+        if (errno == EINTR) continue;
+        return false;
+      }
+      p += w;
+      offset_ += static_cast<std::uint64_t>(w);
+      bytes -= static_cast<std::size_t>(w);
+    }
+    return true;
+  }
+  [[nodiscard]] std::uint64_t bytes() const noexcept { return offset_; }
+
+ private:
+  int fd_;
+  std::uint64_t offset_ = 0;
+};
+
+bool putTrial(MemWriter& w, const BroadTrial& t) {
+  Header h;
+  h.outcome = static_cast<std::uint32_t>(Outcome::kOk);
+  h.has_opt_pos = t.has_opt_pos ? 1U : 0U;
+  h.n_imu = static_cast<std::uint64_t>(t.imu_gyr.rows());
+  h.n_quat = static_cast<std::uint64_t>(t.opt_quat.rows());
+  h.n_pos = static_cast<std::uint64_t>(t.opt_pos.rows());
+  h.n_movement = t.movement.size();
+  h.info_bytes = t.info.size();
+  h.sampling_rate = t.sampling_rate;
+  const auto put = [&w](const auto& m) {
+    return w.put(m.data(), static_cast<std::size_t>(m.size()) * sizeof(double));
+  };
+  if (t.imu_acc.rows() != t.imu_gyr.rows() || t.imu_mag.rows() != t.imu_gyr.rows()) return false;
+  return w.put(&h, sizeof h) && put(t.imu_gyr) && put(t.imu_acc) && put(t.imu_mag) && put(t.opt_quat) &&
+         put(t.opt_pos) && w.put(t.movement.data(), t.movement.size()) && w.put(t.info.data(), t.info.size()) &&
+         w.put(&kEndMagic, sizeof kEndMagic);
+}
+
+bool putError(MemWriter& w, Outcome outcome, const std::string& file, const std::string& message) {
+  Header h;
+  h.outcome = static_cast<std::uint32_t>(outcome);
+  h.file_bytes = file.size();
+  h.message_bytes = message.size();
+  return w.put(&h, sizeof h) && w.put(file.data(), file.size()) && w.put(message.data(), message.size()) &&
+         w.put(&kEndMagic, sizeof kEndMagic);
+}
+
+/// Runs one request; returns the number of bytes written to the memory file (0: writing failed).
+std::uint64_t serve(int mem, const std::string& path, detail::BroadReader read) {
+  MemWriter w(mem);
+  bool ok = false;
+  try {
+    const BroadTrial t = read(path);
+    ok = putTrial(w, t);
+  } catch (const DataError& e) {
+    ok = putError(w, Outcome::kDataError, e.file(), e.message());
+  } catch (const IoError& e) {
+    const std::string what = e.what();
+    const std::size_t prefix = e.file().size() + 2;  // what() is "FILE: MESSAGE"
+    ok = putError(w, Outcome::kIoError, e.file(), what.size() >= prefix ? what.substr(prefix) : what);
+  } catch (const std::bad_alloc&) {
+    ok = putError(w, Outcome::kOther, path, "out of memory reading the file");
+  } catch (const std::exception& e) {
+    ok = putError(w, Outcome::kOther, path, e.what());
+  } catch (...) {
+    ok = putError(w, Outcome::kOther, path, "unknown exception reading the file");
+  }
+  return ok ? w.bytes() : 0;
+}
+
+/// Closes every descriptor but stdin/stdout/stderr and the two the reader needs, so that a
+/// long-lived reader does not hold the caller's pipes open (a consumer would never see their end).
+void closeOtherFds(int a, int b) {
+  const int lo = a < b ? a : b;
+  const int hi = a < b ? b : a;
+  const auto closeRange = [](int from, int to) {  // [from, to]
+    if (from > to) return;
+#if defined(__GLIBC__) && (__GLIBC__ > 2 || (__GLIBC__ == 2 && __GLIBC_MINOR__ >= 34))
+    if (::close_range(static_cast<unsigned>(from), static_cast<unsigned>(to), 0) == 0) return;
+#endif
+    const long max = ::sysconf(_SC_OPEN_MAX);
+    const int last = to < (max > 0 ? static_cast<int>(max) : 1024) ? to : (max > 0 ? static_cast<int>(max) - 1 : 1023);
+    for (int fd = from; fd <= last; ++fd) ::close(fd);
+  };
+  closeRange(3, lo - 1);
+  closeRange(lo + 1, hi - 1);
+  closeRange(hi + 1, ~0U >> 1);
+}
+
+[[noreturn]] void readerMain(int sock, int mem) {
+  closeOtherFds(sock, mem);
+#if defined(__GLIBC__)
+  // Keep the reader's heap: large blocks from the heap instead of fresh mmaps, and no trimming, so
+  // that the next trial reuses pages already touched (here the first touch of a page is the cost).
+  // The reader is a process of its own, so this changes nothing for the caller's allocations.
+  ::mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  ::mallopt(M_TRIM_THRESHOLD, 1 << 30);
+#endif
+  const int null = sock > 2 && mem > 2 ? ::open("/dev/null", O_RDWR | O_CLOEXEC) : -1;
+  if (null >= 0) {  // the reader prints nothing; stderr stays for a sanitizer's report
+    ::dup2(null, 0);
+    ::dup2(null, 1);
+    if (null > 2) ::close(null);
+  }
+  for (;;) {
+    pollfd p{sock, POLLIN, 0};
+    const int r = ::poll(&p, 1, kIdleMs);
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) ::_exit(kIdleExit);  // idle (or poll failed): the caller forks a new reader
+    Request req;
+    if (!recvAll(sock, &req, sizeof req) || req.path_bytes > (1U << 20)) ::_exit(kIdleExit);  // caller gone
+    std::string path(static_cast<std::size_t>(req.path_bytes), '\0');
+    if (!recvAll(sock, path.data(), path.size())) ::_exit(kIdleExit);
+    // NOLINTNEXTLINE(performance-no-int-to-ptr): the address came from this same program image
+    const auto read = reinterpret_cast<detail::BroadReader>(req.reader);
+    const std::uint64_t bytes = serve(mem, path, read);
+    if (bytes == 0) ::_exit(kHandBackFailed);
+    if (!sendAll(sock, &bytes, sizeof bytes)) ::_exit(kIdleExit);
+  }
+}
+
+// ---- the caller's side ----
+
+std::string signalName(int sig) {
+  // strsignal() is not thread-safe; the signals a crashing reader ends with:
+  const char* name = sig == SIGSEGV   ? ", SIGSEGV"
+                     : sig == SIGBUS  ? ", SIGBUS"
+                     : sig == SIGABRT ? ", SIGABRT"
+                     : sig == SIGFPE  ? ", SIGFPE"
+                     : sig == SIGILL  ? ", SIGILL"
+                     : sig == SIGKILL ? ", SIGKILL (out of memory?)"
+                                      : "";
+  return "signal " + std::to_string(sig) + name;
+}
+
+/// Sequential reads from the memory file, bounded by the byte count the reader replied.
+class MemReader {
+ public:
+  MemReader(int fd, std::uint64_t size, const std::string& path) : fd_(fd), size_(size), path_(path) {}
+  void read(void* dst, std::uint64_t bytes) {
+    if (!fits(bytes, 1)) fail("its output is truncated");
+    auto* p = static_cast<char*>(dst);
+    std::uint64_t left = bytes;
+    while (left > 0) {
+      const ssize_t r = ::pread(fd_, p, left, static_cast<off_t>(offset_));
+      if (r < 0 && errno == EINTR) continue;
+      if (r <= 0) fail("cannot read its output");
+      p += r;
+      offset_ += static_cast<std::uint64_t>(r);
+      left -= static_cast<std::uint64_t>(r);
+    }
+  }
+  /// Whether `count` items of `item` bytes each fit in what is left (overflow-safe).
+  [[nodiscard]] bool fits(std::uint64_t count, std::uint64_t item) const noexcept {
+    return count <= (size_ - offset_) / item;
+  }
+  [[nodiscard]] bool atEnd() const noexcept { return offset_ == size_; }
+  [[noreturn]] void fail(const char* what) const {
+    throw DataError(path_, std::string("HDF5 reader process: ") + what);
+  }
+
+ private:
+  int fd_;
+  std::uint64_t size_;
+  std::uint64_t offset_ = 0;
+  const std::string& path_;
+};
+
+std::string readString(MemReader& r, std::uint64_t bytes) {
+  if (!r.fits(bytes, 1)) r.fail("its output is truncated");
+  std::string s(static_cast<std::size_t>(bytes), '\0');
+  r.read(s.data(), bytes);
+  return s;
+}
+
+template <int Cols>
+void readMatrix(MemReader& r, Eigen::Matrix<double, Eigen::Dynamic, Cols, Eigen::RowMajor>& m, std::uint64_t rows) {
+  if (!r.fits(rows, Cols * sizeof(double))) r.fail("its output is truncated");
+  m.resize(static_cast<Eigen::Index>(rows), Cols);
+  r.read(m.data(), rows * Cols * sizeof(double));
+}
+
+void readEnd(MemReader& r) {
+  std::uint64_t end = 0;
+  r.read(&end, sizeof end);
+  if (end != kEndMagic || !r.atEnd()) r.fail("its output is corrupt");
+}
+
+BroadTrial parse(MemReader& r) {
+  Header h;
+  r.read(&h, sizeof h);
+  if (h.magic != kMagic) r.fail("its output is corrupt");
+  const auto outcome = static_cast<Outcome>(h.outcome);
+  if (outcome != Outcome::kOk) {
+    const std::string file = readString(r, h.file_bytes);
+    const std::string message = readString(r, h.message_bytes);
+    readEnd(r);
+    switch (outcome) {
+      case Outcome::kIoError: throw IoError(file, message);
+      case Outcome::kDataError: throw DataError(file, message);
+      case Outcome::kOther: throw std::runtime_error(file + ": " + message);
+      case Outcome::kOk: break;
+    }
+    r.fail("its output is corrupt");
+  }
+  BroadTrial t;
+  readMatrix<3>(r, t.imu_gyr, h.n_imu);
+  readMatrix<3>(r, t.imu_acc, h.n_imu);
+  readMatrix<3>(r, t.imu_mag, h.n_imu);
+  readMatrix<4>(r, t.opt_quat, h.n_quat);
+  readMatrix<3>(r, t.opt_pos, h.n_pos);
+  t.has_opt_pos = h.has_opt_pos != 0;
+  if (!r.fits(h.n_movement, 1)) r.fail("its output is truncated");
+  t.movement.resize(static_cast<std::size_t>(h.n_movement));
+  r.read(t.movement.data(), h.n_movement);
+  t.info = readString(r, h.info_bytes);
+  t.sampling_rate = h.sampling_rate;
+  readEnd(r);
+  return t;
+}
+
+/// The caller's handle on the reader process: at most one per process, used under a mutex.
+class ReaderProcess {
+ public:
+  ~ReaderProcess() { stop(); }
+
+  int pid() {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    return pid_ > 0 && owner_ == ::getpid() ? static_cast<int>(pid_) : -1;
+  }
+
+  BroadTrial read(const std::string& path, detail::BroadReader reader) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    // A reader found dead before this request was sent (idle exit, or killed from outside) is
+    // replaced and the request sent again; one that dies while serving it is the file's fault.
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      if (!start()) return reader(path);  // no memfd / socket / fork here: read in this process
+      const Request req{reinterpret_cast<std::uintptr_t>(reader), path.size()};
+      std::uint64_t bytes = 0;
+      const bool sent = sendAll(sock_, &req, sizeof req) && sendAll(sock_, path.data(), path.size());
+      if (sent && recvAll(sock_, &bytes, sizeof bytes)) {
+        MemReader r(mem_, bytes, path);
+        BroadTrial t;
+        try {
+          t = parse(r);
+        } catch (...) {
+          shrink(bytes);
+          throw;
+        }
+        shrink(bytes);
+        return t;
+      }
+      const int status = reap();
+      if (WIFEXITED(status) && WEXITSTATUS(status) == kIdleExit && attempt == 0) continue;
+      if (WIFSIGNALED(status))
+        throw DataError(path, "the HDF5 library crashed reading this file (" + signalName(WTERMSIG(status)) +
+                                  "); the file is corrupt");
+      throw DataError(path, "the HDF5 reader process failed (exit status " +
+                                std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) +
+                                "); the file is probably corrupt");
+    }
+    throw DataError(path, "the HDF5 reader process exited before reading the file");
+  }
+
+ private:
+  /// Ensures a live reader; false when none can be made.
+  bool start() {
+    if (pid_ > 0 && owner_ != ::getpid()) {
+      // This process is a fork of the one that started the reader: that reader is not ours to
+      // use (the other process talks to it); forget it without touching it.
+      ::close(sock_);
+      ::close(mem_);
+      pid_ = -1;
+      sock_ = mem_ = -1;
+    }
+    if (pid_ > 0) {
+      int status = 0;
+      if (::waitpid(pid_, &status, WNOHANG) != pid_) return true;  // alive (or not ours to wait for)
+      // It ended between requests (idle exit, or killed from outside): not this file's fault.
+      ::close(sock_);
+      ::close(mem_);
+      pid_ = -1;
+      sock_ = mem_ = -1;
+    }
+    int sv[2] = {-1, -1};
+    mem_ = ::memfd_create("orient-hdf5", MFD_CLOEXEC);
+    if (mem_ < 0) return false;
+    if (::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, sv) != 0) {
+      ::close(mem_);
+      mem_ = -1;
+      return false;
+    }
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      ::close(sv[0]);
+      readerMain(sv[1], mem_);
+    }
+    ::close(sv[1]);
+    if (pid < 0) {
+      ::close(sv[0]);
+      ::close(mem_);
+      mem_ = -1;
+      return false;
+    }
+    pid_ = pid;
+    owner_ = ::getpid();
+    sock_ = sv[0];
+    return true;
+  }
+
+  /// Waits for the (dead or dying) reader and returns its status; the next start() forks anew.
+  int reap() {
+    int status = 0;
+    if (sock_ >= 0) ::close(sock_);
+    sock_ = -1;
+    pid_t w = 0;
+    do {
+      w = ::waitpid(pid_, &status, 0);
+    } while (w < 0 && errno == EINTR);
+    if (w != pid_) status = 0;  // ECHILD: the caller ignores SIGCHLD; the status is gone
+    ::close(mem_);
+    mem_ = -1;
+    pid_ = -1;
+    return status;
+  }
+
+  void shrink(std::uint64_t bytes) {
+    if (bytes > kShrinkBytes && ::ftruncate(mem_, 0) != 0) {
+      // keeping the pages is harmless; the next trial overwrites them
+    }
+  }
+
+  void stop() {
+    if (pid_ <= 0 || owner_ != ::getpid()) return;
+    ::close(sock_);  // the reader sees end of file and exits
+    ::close(mem_);
+    int status = 0;
+    while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
+    }
+    pid_ = -1;
+  }
+
+  std::mutex mutex_;
+  pid_t pid_ = -1;
+  pid_t owner_ = -1;
+  int sock_ = -1;
+  int mem_ = -1;
+};
+
+ReaderProcess& readerProcess() {
+  static ReaderProcess p;
+  return p;
+}
+
+}  // namespace
+
+int detail::broadReaderPid() { return readerProcess().pid(); }
+
+BroadTrial detail::readBroadInChild(const std::string& path, BroadReader read) {
+  return readerProcess().read(path, read);
+}
+#else
+BroadTrial detail::readBroadInChild(const std::string& path, BroadReader read) { return read(path); }
+int detail::broadReaderPid() { return -1; }
+#endif
+
+BroadTrial readBroad(const std::string& path) { return detail::readBroadInChild(path, &readBroadInProcess); }
+
+std::vector<ImuSample> readBroadImu(const std::string& path) {
+  const BroadTrial tr = detail::readBroadInChild(path, &detail::readBroadImuPartInProcess);
+  const std::size_t n = tr.size();
+  std::vector<ImuSample> out(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto r = static_cast<Eigen::Index>(i);
+    ImuSample& s = out[i];
+    s.t = static_cast<double>(i) / tr.sampling_rate;
+    s.gyr_body = tr.imu_gyr.row(r).transpose();
+    s.acc_body = tr.imu_acc.row(r).transpose();
+    s.mag_body = tr.imu_mag.row(r).transpose();
+    s.has_mag = true;
+  }
+  return out;
+}
+
+}  // namespace orient
