@@ -850,7 +850,12 @@ void Ekf21<T>::updateBatch(const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<
 
 template <typename T>
 typename Ekf21<T>::QuatT Ekf21<T>::quaternion() const {
-  const QuatT q = p_.frame == Frame::NED ? enuToNed(s_.q_earth_body) : s_.q_earth_body;
+  // Latency compensation (Params::gyr_latency, docs/ekf21.md): a gyroscope whose samples lag by τ
+  // leaves the integrated orientation behind by about exp(ω τ) (∫ω(t − τ) dt = ∫ω dt − τ Δω); the
+  // output is predicted that far ahead along the current unbiased rate. The state is not touched.
+  QuatT q = s_.q_earth_body;
+  if (p_.gyr_latency > 0.0) q = (q * expQuat<T>(s_.rate_body * T(p_.gyr_latency))).normalized();
+  if (p_.frame == Frame::NED) q = enuToNed(q);
   return canonical(q);
 }
 

@@ -18,7 +18,6 @@ namespace orient {
 
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // Table entries. The lambdas are captureless and convert to the plain function pointers of ParamInfoT.
@@ -54,6 +53,9 @@ std::vector<ParamInfo> makeEkf21Table() {
                      "gyroscope full-scale range; 0 = unknown (no saturation check)"),
       ORIENT_PARAM_D(P, gyr_saturated_noise, "rad/s/√Hz", 1e-9, 1000.0,
                      "gyroscope noise density used while an axis is at its range"),
+      ORIENT_PARAM_D(P, gyr_latency, "s", 0.0, 1.0,
+                     "gyroscope latency: the orientation output is predicted this far ahead along the "
+                     "unbiased rate (0 = off, the paper)"),
       ORIENT_PARAM_D(P, acc_noise, "m/s²/√Hz", 1e-9, 1000.0,
                      "accelerometer white noise density plus linear-acceleration allowance"),
       ORIENT_PARAM_D(P, acc_bias_rw, "m/s²/√s", 0.0, 100.0,

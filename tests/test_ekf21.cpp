@@ -505,3 +505,52 @@ TEST(Ekf21Robust, GyroSaturationGapsAndLongGaps) {
   EXPECT_TRUE(big & kFlagReinitialised);
   EXPECT_TRUE(f.quaternion().coeffs().allFinite());
 }
+
+// gyr_latency predicts the output along the unbiased rate and leaves the state alone.
+TEST(Ekf21Latency, OutputIsPredictedStateIsNot) {
+  const SimResult sim = simulate(simScenario("brisk"));
+  Ekf21Params p0, p1;
+  p0.gyr_latency = 0.0;
+  p1.gyr_latency = 0.004;
+  Ekf21d f0(p0), f1(p1);
+  for (std::size_t i = 0; i < 1500; ++i) {
+    const auto& s = sim.imu[i];
+    const double dt = i == 0 ? 0.0 : 1.0 / sim.config.rate_hz;
+    f0.update(s.gyr_body, s.acc_body, s.mag_body, dt);
+    f1.update(s.gyr_body, s.acc_body, s.mag_body, dt);
+  }
+  // same state (the prediction is output-only) ...
+  EXPECT_EQ(f0.getState().q_earth_body.coeffs(), f1.getState().q_earth_body.coeffs());
+  EXPECT_EQ(f0.getState().P, f1.getState().P);
+  // ... latency 0 outputs the state; 4 ms outputs it rotated by exp(ω · 4 ms)
+  const Quatd q = f0.getState().q_earth_body;
+  EXPECT_LT(f0.quaternion().angularDistance(q), 1e-12);
+  const Vec3d w = f1.rate();
+  ASSERT_GT(w.norm(), 0.3);
+  const Quatd predicted = (q * expQuat<double>(w * 0.004)).normalized();
+  EXPECT_LT(f1.quaternion().angularDistance(predicted), 1e-12);
+  EXPECT_NEAR(f1.quaternion().angularDistance(q), w.norm() * 0.004, 1e-9);
+  // the NED output is the same prediction in the other frame
+  Ekf21Params pn = p1;
+  pn.frame = Frame::NED;
+  Ekf21d fn(pn);
+  fn.setState(f1.getState());
+  EXPECT_LT(fn.quaternion().angularDistance(enuToNed(f1.quaternion())), 1e-12);
+}
+
+// A gyroscope that lags by τ leaves the integrated orientation behind by about |ω| τ; predicting
+// the output by the lag takes most of that back (the physics behind the BROAD default).
+TEST(Ekf21Latency, CompensatesADelayedGyroscope) {
+  SimResult sim = simulate(simScenario("brisk"));
+  const std::size_t d = 2;  // samples of lag: 20 ms at 100 Hz
+  for (std::size_t i = sim.imu.size() - 1; i >= d; --i) sim.imu[i].gyr_body = sim.imu[i - d].gyr_body;
+  Ekf21Params p;
+  p.gyr_latency = 0.0;
+  const Errors e0 = runScenario<double>(sim, p, 10.0);
+  p.gyr_latency = 0.02;
+  const Errors e1 = runScenario<double>(sim, p, 10.0);
+  EXPECT_LT(e1.total_rmse_deg, 0.6 * e0.total_rmse_deg) << e0.total_rmse_deg << " -> " << e1.total_rmse_deg;
+  EXPECT_LT(e1.incl_rmse_deg, e0.incl_rmse_deg);
+  std::printf("delayed gyroscope (20 ms): total %.3f deg -> %.3f deg with gyr_latency 20 ms\n", e0.total_rmse_deg,
+              e1.total_rmse_deg);
+}

@@ -50,6 +50,11 @@ struct Ekf21Params {
   double gyr_bias_sigma0 = 0.01;     ///< rad/s: initial std of the gyroscope bias (no still window)
   double gyr_range = 0.0;            ///< rad/s: full-scale range; 0 = unknown (no saturation check)
   double gyr_saturated_noise = 0.1;  ///< rad/s/√Hz: gyroscope noise used while an axis is at its range
+  /// s: how long the gyroscope's samples lag their timestamps (its internal filters' group delay
+  /// plus any timing offset). The orientation *output* (quaternion(), eulerRad(), rotationMatrix(),
+  /// the batch quaternions) is predicted this far ahead along the current unbiased rate; the state
+  /// itself is not changed. 0 = no prediction (the paper). Tuned on BROAD (docs/accuracy.md).
+  double gyr_latency = 0.001;
   // --- accelerometer, eq. (5), (23), (24) ---
   double acc_noise = 0.5;  ///< m/s²/√Hz: white noise plus linear acceleration allowance (tuned)
   double acc_bias_rw =
