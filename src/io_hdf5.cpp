@@ -132,6 +132,17 @@ class BroadFile {
     checkStorage(ds, name, static_cast<hsize_t>(n));
     if (cls == H5T_ENUM || cls == H5T_BITFIELD) {
       // h5py stores bool as an enum over int8 {FALSE=0, TRUE=1}: read the raw base integers.
+      // A corrupt enum (member count, base type) makes libhdf5 write past its buffers in
+      // H5Tget_native_type (valgrind, fuzz input hdf5_libhdf5_segfault_a): check it first.
+      if (cls == H5T_ENUM) {
+        const int members = H5Tget_nmembers(ftype.get());
+        Handle base(H5Tget_super(ftype.get()), H5Tclose);
+        if (members < 0 || members > 256 || !base.valid() || H5Tget_class(base.get()) != H5T_INTEGER ||
+            !bitsInsideBytes(base.get(), H5T_INTEGER))
+          throw DataError(path_, "dataset '" + std::string(name) + "' has a corrupt enumeration type");
+      } else if (!bitsInsideBytes(ftype.get(), H5T_BITFIELD)) {
+        throw DataError(path_, "dataset '" + std::string(name) + "' has a corrupt bitfield type");
+      }
       Handle mtype(H5Tget_native_type(ftype.get(), H5T_DIR_ASCEND), H5Tclose);
       const std::size_t sz = H5Tget_size(mtype.get());
       if (!mtype.valid() || sz == 0 || sz > 8)
@@ -271,18 +282,26 @@ class BroadFile {
     }
     // Its bits must lie inside its bytes: libhdf5's integer/float conversion reads wherever the
     // type says (fuzz_hdf5: a SIGBUS in H5T__bit_copy on an integer type whose bits lie outside).
+    if (!bitsInsideBytes(t.get(), cls))
+      throw DataError(path_, "dataset '" + std::string(name) +
+                                 "' has a number type whose bits lie outside its bytes: the file is corrupt");
+  }
+
+  /// An integer / float / bitfield type of 1–8 bytes whose precision, offset (and float fields)
+  /// lie inside its bytes.
+  static bool bitsInsideBytes(hid_t t, H5T_class_t cls) {
+    const std::size_t size = H5Tget_size(t);
+    if (size < 1 || size > 8) return false;
     const std::size_t bits = 8 * size;
-    const std::size_t precision = H5Tget_precision(t.get());
-    const int offset = H5Tget_offset(t.get());
+    const std::size_t precision = H5Tget_precision(t);
+    const int offset = H5Tget_offset(t);
     bool ok = precision >= 1 && offset >= 0 && static_cast<std::size_t>(offset) + precision <= bits;
     if (ok && cls == H5T_FLOAT) {
       std::size_t spos = 0, epos = 0, esize = 0, mpos = 0, msize = 0;
-      ok = H5Tget_fields(t.get(), &spos, &epos, &esize, &mpos, &msize) >= 0 && spos < bits && esize >= 1 &&
+      ok = H5Tget_fields(t, &spos, &epos, &esize, &mpos, &msize) >= 0 && spos < bits && esize >= 1 &&
            msize >= 1 && epos + esize <= bits && mpos + msize <= bits;
     }
-    if (!ok)
-      throw DataError(path_, "dataset '" + std::string(name) +
-                                 "' has a number type whose bits lie outside its bytes: the file is corrupt");
+    return ok;
   }
 
   std::string path_;

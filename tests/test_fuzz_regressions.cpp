@@ -143,11 +143,15 @@ TEST(FuzzRegression, Hdf5LibraryHeaderOverreadEndsInAnError) {
   }
 }
 
-// fuzz_hdf5 (session 3, 600 s): two more corrupt object headers on which libhdf5 1.10.8 itself
-// segfaults in a Release build (ASan: heap-buffer-overflow in memcpy / strdup under H5O_msg_read,
-// inside H5Dopen2). Only the reader process stands between them and the caller.
+// fuzz_hdf5 (session 3, two runs of 600 s): more corrupt files on which libhdf5 1.10.8 itself crashed in
+// a Release build. _b, _c: corrupt object headers (ASan: heap-buffer-overflow in memcpy under
+// H5O_msg_read, inside H5Dopen2; a segfault in-process in Release, every time) — only the reader
+// process stands between them and the caller.
+// _a: a corrupt enumeration type on which H5Tget_native_type writes past its buffers (valgrind);
+// the enum's member count and base type are now checked first, so in a Release build it is a
+// plain DataError even in-process (under ASan an earlier over-read may end the reader first).
 TEST(FuzzRegression, Hdf5LibrarySegfaultsEndInAnError) {
-  for (const char* name : {"hdf5_libhdf5_segfault_a.hdf5", "hdf5_libhdf5_segfault_b.hdf5"}) {
+  for (const char* name : {"hdf5_libhdf5_segfault_b.hdf5", "hdf5_libhdf5_segfault_c.hdf5"}) {
     try {
       (void)orient::readBroad(kDir + name);
       ADD_FAILURE() << name << ": expected an error";
@@ -158,6 +162,14 @@ TEST(FuzzRegression, Hdf5LibrarySegfaultsEndInAnError) {
                   what.find("reader process failed") != std::string::npos)
           << what;
     }
+  }
+  try {
+    (void)orient::readBroad(kDir + "hdf5_libhdf5_segfault_a.hdf5");
+    FAIL() << "expected an error";
+  } catch (const orient::DataError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("hdf5_libhdf5_segfault_a.hdf5"), std::string::npos) << what;
+    EXPECT_NE(what.find("corrupt"), std::string::npos) << what;
   }
 }
 
