@@ -196,8 +196,8 @@ TEST(CliBadInput, Hdf5FileThatCrashesLibhdf5) {
   const std::string file = std::string(ORIENT_SOURCE_DIR) + "/tests/data/fuzz/hdf5_libhdf5_segfault_b.hdf5";
   const Result r = run("eval " + std::string(ORIENT_SOURCE_DIR) + "/data/broad_excerpt_ref.csv '" + file + "'");
   EXPECT_EQ(r.rc, 3) << r.err;
-  expectContains(r.err, "hdf5_libhdf5_segfault_b.hdf5: the HDF5 ");
-  expectContains(r.err, "the file is");
+  expectContains(r.err, "hdf5_libhdf5_segfault_b.hdf5: ");  // "the HDF5 library crashed ..." in Release
+  expectContains(r.err, "corrupt");
 }
 
 TEST(CliBadInput, SameErrorsOnStdin) {

@@ -158,9 +158,11 @@ TEST(FuzzRegression, Hdf5LibrarySegfaultsEndInAnError) {
     } catch (const orient::DataError& e) {
       const std::string what = e.what();
       EXPECT_NE(what.find(name), std::string::npos) << what;
-      EXPECT_TRUE(what.find("crashed reading this file") != std::string::npos ||
-                  what.find("reader process failed") != std::string::npos)
-          << what;
+      // Release: "the HDF5 library crashed reading this file (signal 11, SIGSEGV); the file is
+      // corrupt". Where the over-read lands elsewhere (valgrind's heap layout) libhdf5 returns
+      // garbage instead of crashing and a shape check refuses it ("... the file is corrupt"): the
+      // contract is an error naming the file either way (Hdf5ChildProcess.* crash on purpose).
+      EXPECT_NE(what.find("corrupt"), std::string::npos) << what;
     }
   }
   try {

@@ -78,7 +78,7 @@ def test_read_broad_survives_a_file_that_crashes_libhdf5():
     from pathlib import Path
 
     bad = Path(__file__).resolve().parents[2] / "tests" / "data" / "fuzz" / "hdf5_libhdf5_segfault_b.hdf5"
-    with pytest.raises(orient.DataError, match="hdf5_libhdf5_segfault_b.hdf5: the HDF5 .*corrupt"):
+    with pytest.raises(orient.DataError, match="hdf5_libhdf5_segfault_b.hdf5: .*corrupt"):
         orient.read_broad(str(bad))
     # and the next read works (a new reader process is started)
     with pytest.raises(orient.IoError):
