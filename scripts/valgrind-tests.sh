@@ -4,6 +4,9 @@
 # Usage: scripts/valgrind-tests.sh [BUILD_DIR=build]   -> one log per program in BUILD_DIR/valgrind/
 # Exit status 1 if any program reports a memcheck error or a definite leak, or fails a test.
 # Programs that spawn the CLI (test_cli & co.) check the parent only (no --trace-children).
+# readBroad() forks a reader process, which valgrind follows: on the corrupt fuzz inputs the reader
+# reports libhdf5's own invalid reads/writes before it dies — that is what the reader is for. The
+# verdict is the test program's exit status (errors in the test process itself give 99).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 build=${1:-build}
