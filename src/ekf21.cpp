@@ -854,21 +854,7 @@ typename Ekf21<T>::QuatT Ekf21<T>::quaternion() const {
   // leaves the integrated orientation behind by about exp(ω τ) (∫ω(t − τ) dt = ∫ω dt − τ Δω); the
   // output is predicted that far ahead along the current unbiased rate. The state is not touched.
   QuatT q = s_.q_earth_body;
-  if (p_.gyr_latency > 0.0) {
-    const Vec3T rv = s_.rate_body * T(p_.gyr_latency);
-    const T th2 = rv.squaredNorm();
-    QuatT dq;
-    if (th2 < T(0.0025)) {
-      // |rv| < 0.05 rad (50 rad/s at 1 ms): Taylor series of cos(θ/2) and sin(θ/2)/θ to θ⁶, error
-      // below 4e-13 — without the sin/cos of expQuat, which doubled the batch output's cost.
-      const T c = T(1) - th2 / T(8) + th2 * th2 / T(384) - th2 * th2 * th2 / T(46080);
-      const T sn = T(0.5) - th2 / T(48) + th2 * th2 / T(3840) - th2 * th2 * th2 / T(645120);
-      dq = QuatT(c, sn * rv(0), sn * rv(1), sn * rv(2));
-    } else {
-      dq = expQuat<T>(rv);
-    }
-    q = (q * dq).normalized();
-  }
+  if (p_.gyr_latency > 0.0) q = (q * expQuat<T>(s_.rate_body * T(p_.gyr_latency))).normalized();
   if (p_.frame == Frame::NED) q = enuToNed(q);
   return canonical(q);
 }

@@ -13,6 +13,7 @@
 // file stay warm: on these VMs a first touch of a page costs about 12 µs, and a fresh process per
 // file cost 0.1 s per BROAD trial (docs/performance.md). It exits when the caller exits (end of
 // file on the socket) or after kIdleMs without a request.
+#include <algorithm>
 #include <cerrno>
 #include <csignal>
 #include <cstdint>
@@ -46,10 +47,10 @@ namespace {
 
 constexpr std::uint64_t kMagic = 0x3548'4454'4e45'4952ULL;  // "RIENTDH5"
 constexpr std::uint64_t kEndMagic = ~kMagic;
-constexpr int kIdleMs = 5000;                          // the reader exits after this long unused
-constexpr int kIdleExit = 0;                           // its exit status then (and on end of file)
-constexpr int kHandBackFailed = 3;                     // its exit status when the memory file fails
-constexpr std::uint64_t kShrinkBytes = 64ULL << 20;    // memory file emptied after a larger trial
+constexpr int kIdleMs = 5000;                        // the reader exits after this long unused
+constexpr int kIdleExit = 0;                         // its exit status then (and on end of file)
+constexpr int kHandBackFailed = 3;                   // its exit status when the memory file fails
+constexpr std::uint64_t kShrinkBytes = 64ULL << 20;  // memory file emptied after a larger trial
 
 enum class Outcome : std::uint32_t { kOk = 0, kIoError = 1, kDataError = 2, kOther = 3 };
 
@@ -146,8 +147,8 @@ bool putTrial(MemWriter& w, const BroadTrial& t) {
   };
   if (t.imu_acc.rows() != t.imu_gyr.rows() || t.imu_mag.rows() != t.imu_gyr.rows()) return false;
   return w.put(&h, sizeof h) && put(t.imu_gyr) && put(t.imu_acc) && put(t.imu_mag) && put(t.opt_quat) &&
-         put(t.opt_pos) && w.put(t.movement.data(), t.movement.size()) && w.put(t.info.data(), t.info.size()) &&
-         w.put(&kEndMagic, sizeof kEndMagic);
+         put(t.opt_pos) && w.put(t.movement.data(), t.movement.size()) &&
+         w.put(t.info.data(), t.info.size()) && w.put(&kEndMagic, sizeof kEndMagic);
 }
 
 bool putError(MemWriter& w, Outcome outcome, const std::string& file, const std::string& message) {
@@ -187,14 +188,14 @@ std::uint64_t serve(int mem, const std::string& path, detail::BroadReader read) 
 void closeOtherFds(int a, int b) {
   const int lo = a < b ? a : b;
   const int hi = a < b ? b : a;
-  const auto closeRange = [](int from, int to) {  // [from, to]
+  const long open_max = ::sysconf(_SC_OPEN_MAX);
+  const int fd_max = open_max > 0 && open_max < (1 << 20) ? static_cast<int>(open_max) - 1 : 1023;
+  const auto closeRange = [fd_max](int from, int to) {  // [from, to]
     if (from > to) return;
 #if defined(__GLIBC__) && (__GLIBC__ > 2 || (__GLIBC__ == 2 && __GLIBC_MINOR__ >= 34))
     if (::close_range(static_cast<unsigned>(from), static_cast<unsigned>(to), 0) == 0) return;
 #endif
-    const long max = ::sysconf(_SC_OPEN_MAX);
-    const int last = to < (max > 0 ? static_cast<int>(max) : 1024) ? to : (max > 0 ? static_cast<int>(max) - 1 : 1023);
-    for (int fd = from; fd <= last; ++fd) ::close(fd);
+    for (int fd = from; fd <= std::min(to, fd_max); ++fd) ::close(fd);  // no close_range here
   };
   closeRange(3, lo - 1);
   closeRange(lo + 1, hi - 1);
@@ -288,7 +289,8 @@ std::string readString(MemReader& r, std::uint64_t bytes) {
 }
 
 template <int Cols>
-void readMatrix(MemReader& r, Eigen::Matrix<double, Eigen::Dynamic, Cols, Eigen::RowMajor>& m, std::uint64_t rows) {
+void readMatrix(MemReader& r, Eigen::Matrix<double, Eigen::Dynamic, Cols, Eigen::RowMajor>& m,
+                std::uint64_t rows) {
   if (!r.fits(rows, Cols * sizeof(double))) r.fail("its output is truncated");
   m.resize(static_cast<Eigen::Index>(rows), Cols);
   r.read(m.data(), rows * Cols * sizeof(double));
@@ -310,10 +312,14 @@ BroadTrial parse(MemReader& r) {
     const std::string message = readString(r, h.message_bytes);
     readEnd(r);
     switch (outcome) {
-      case Outcome::kIoError: throw IoError(file, message);
-      case Outcome::kDataError: throw DataError(file, message);
-      case Outcome::kOther: throw std::runtime_error(file + ": " + message);
-      case Outcome::kOk: break;
+      case Outcome::kIoError:
+        throw IoError(file, message);
+      case Outcome::kDataError:
+        throw DataError(file, message);
+      case Outcome::kOther:
+        throw std::runtime_error(file + ": " + message);
+      case Outcome::kOk:
+        break;
     }
     r.fail("its output is corrupt");
   }
@@ -379,23 +385,12 @@ class ReaderProcess {
  private:
   /// Ensures a live reader; false when none can be made.
   bool start() {
-    if (pid_ > 0 && owner_ != ::getpid()) {
-      // This process is a fork of the one that started the reader: that reader is not ours to
-      // use (the other process talks to it); forget it without touching it.
-      ::close(sock_);
-      ::close(mem_);
-      pid_ = -1;
-      sock_ = mem_ = -1;
-    }
-    if (pid_ > 0) {
-      int status = 0;
-      if (::waitpid(pid_, &status, WNOHANG) != pid_) return true;  // alive (or not ours to wait for)
-      // It ended between requests (idle exit, or killed from outside): not this file's fault.
-      ::close(sock_);
-      ::close(mem_);
-      pid_ = -1;
-      sock_ = mem_ = -1;
-    }
+    // A fork of the process that started the reader must not talk to it (the other process
+    // does): forget it without touching it. A reader that ended between requests (idle exit,
+    // killed from outside) is not this file's fault: forget it too.
+    int status = 0;
+    if (pid_ > 0 && (owner_ != ::getpid() || ::waitpid(pid_, &status, WNOHANG) == pid_)) forget();
+    if (pid_ > 0) return true;
     int sv[2] = {-1, -1};
     mem_ = ::memfd_create("orient-hdf5", MFD_CLOEXEC);
     if (mem_ < 0) return false;
@@ -424,34 +419,33 @@ class ReaderProcess {
 
   /// Waits for the (dead or dying) reader and returns its status; the next start() forks anew.
   int reap() {
-    int status = 0;
-    if (sock_ >= 0) ::close(sock_);
+    ::close(sock_);  // a reader still alive sees end of file and exits
     sock_ = -1;
+    int status = 0;
     pid_t w = 0;
     do {
       w = ::waitpid(pid_, &status, 0);
     } while (w < 0 && errno == EINTR);
     if (w != pid_) status = 0;  // ECHILD: the caller ignores SIGCHLD; the status is gone
-    ::close(mem_);
-    mem_ = -1;
-    pid_ = -1;
+    forget();
     return status;
   }
 
+  /// Drops this process's handles on the reader (the next start() forks a new one).
+  void forget() {
+    if (sock_ >= 0) ::close(sock_);
+    if (mem_ >= 0) ::close(mem_);
+    pid_ = -1;
+    sock_ = mem_ = -1;
+  }
+
   void shrink(std::uint64_t bytes) {
-    if (bytes > kShrinkBytes && ::ftruncate(mem_, 0) != 0) {
-      // keeping the pages is harmless; the next trial overwrites them
-    }
+    // After a large trial the memory file gives its pages back; failing to is harmless.
+    if (bytes > kShrinkBytes && ::ftruncate(mem_, 0) != 0) return;
   }
 
   void stop() {
-    if (pid_ <= 0 || owner_ != ::getpid()) return;
-    ::close(sock_);  // the reader sees end of file and exits
-    ::close(mem_);
-    int status = 0;
-    while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
-    }
-    pid_ = -1;
+    if (pid_ > 0 && owner_ == ::getpid()) reap();
   }
 
   std::mutex mutex_;

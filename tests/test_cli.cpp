@@ -194,7 +194,8 @@ TEST(CliBadInput, Hdf5WithoutDatasets) {
 // instead of dying with the library (readBroad runs libhdf5 in a reader process).
 TEST(CliBadInput, Hdf5FileThatCrashesLibhdf5) {
   const std::string file = std::string(ORIENT_SOURCE_DIR) + "/tests/data/fuzz/hdf5_libhdf5_segfault_b.hdf5";
-  const Result r = run("eval " + std::string(ORIENT_SOURCE_DIR) + "/data/broad_excerpt_ref.csv '" + file + "'");
+  const Result r =
+      run("eval " + std::string(ORIENT_SOURCE_DIR) + "/data/broad_excerpt_ref.csv '" + file + "'");
   EXPECT_EQ(r.rc, 3) << r.err;
   expectContains(r.err, "hdf5_libhdf5_segfault_b.hdf5: ");  // "the HDF5 library crashed ..." in Release
   expectContains(r.err, "corrupt");

@@ -551,6 +551,6 @@ TEST(Ekf21Latency, CompensatesADelayedGyroscope) {
   const Errors e1 = runScenario<double>(sim, p, 10.0);
   EXPECT_LT(e1.total_rmse_deg, 0.6 * e0.total_rmse_deg) << e0.total_rmse_deg << " -> " << e1.total_rmse_deg;
   EXPECT_LT(e1.incl_rmse_deg, e0.incl_rmse_deg);
-  std::printf("delayed gyroscope (20 ms): total %.3f deg -> %.3f deg with gyr_latency 20 ms\n", e0.total_rmse_deg,
-              e1.total_rmse_deg);
+  std::printf("delayed gyroscope (20 ms): total %.3f deg -> %.3f deg with gyr_latency 20 ms\n",
+              e0.total_rmse_deg, e1.total_rmse_deg);
 }

@@ -1,16 +1,14 @@
 // Inputs found by the fuzzers (fuzz/), kept as regression tests.
 #include <gtest/gtest.h>
-
-#include <chrono>
-#include <iostream>
-#include <string>
-
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <iostream>
 #include <stdexcept>
+#include <string>
 
 #include "broad_detail.hpp"
 #include "orient/io.hpp"
@@ -189,8 +187,8 @@ TEST(FuzzRegression, Hdf5TypeWithBitsOutsideItsBytesIsRefused) {
 
 // Every other regression input gives the same error in the child process as in-process.
 TEST(FuzzRegression, IsolatedAndInProcessReadersGiveTheSameErrors) {
-  for (const char* name : {"hdf5_corrupt_superblock.hdf5", "hdf5_huge_shape.hdf5", "hdf5_huge_element_type.hdf5",
-                           "hdf5_compact_without_data.hdf5"}) {
+  for (const char* name : {"hdf5_corrupt_superblock.hdf5", "hdf5_huge_shape.hdf5",
+                           "hdf5_huge_element_type.hdf5", "hdf5_compact_without_data.hdf5"}) {
     std::string isolated;
     std::string in_process;
     try {
@@ -254,21 +252,25 @@ std::string errorOf(orient::detail::BroadReader reader) {
 }  // namespace
 
 TEST(Hdf5ChildProcess, EveryEndOfTheChildIsReported) {
-  EXPECT_EQ(errorOf(&killedReader),
-            "DataError: /data/trial.hdf5: the HDF5 library crashed reading this file (signal 9, SIGKILL (out of "
-            "memory?)); the file is corrupt");
+  EXPECT_EQ(
+      errorOf(&killedReader),
+      "DataError: /data/trial.hdf5: the HDF5 library crashed reading this file (signal 9, SIGKILL (out of "
+      "memory?)); the file is corrupt");
   const std::string segv = errorOf(&segfaultReader);
   // Release: signal 11, SIGSEGV; ASan catches the signal and exits (status 1) or, with
   // abort_on_error=1 as in CI, aborts (signal 6, SIGABRT).
-  EXPECT_TRUE(segv == "DataError: /data/trial.hdf5: the HDF5 library crashed reading this file (signal 11, "
-                      "SIGSEGV); the file is corrupt" ||
-              segv == "DataError: /data/trial.hdf5: the HDF5 library crashed reading this file (signal 6, "
-                      "SIGABRT); the file is corrupt" ||
+  EXPECT_TRUE(segv ==
+                  "DataError: /data/trial.hdf5: the HDF5 library crashed reading this file (signal 11, "
+                  "SIGSEGV); the file is corrupt" ||
+              segv ==
+                  "DataError: /data/trial.hdf5: the HDF5 library crashed reading this file (signal 6, "
+                  "SIGABRT); the file is corrupt" ||
               segv.find("DataError: /data/trial.hdf5: the HDF5 reader process failed (exit status") == 0)
       << segv;
-  EXPECT_EQ(errorOf(&exitingReader),
-            "DataError: /data/trial.hdf5: the HDF5 reader process failed (exit status 7); the file is probably "
-            "corrupt");
+  EXPECT_EQ(
+      errorOf(&exitingReader),
+      "DataError: /data/trial.hdf5: the HDF5 reader process failed (exit status 7); the file is probably "
+      "corrupt");
   EXPECT_EQ(errorOf(&dataErrorReader),
             "DataError: /data/trial.hdf5: dataset 'imu_acc' has shape (3, 3), expected (N, 3)");
   EXPECT_EQ(errorOf(&ioErrorReader), "IoError: /data/trial.hdf5: cannot open: Permission denied");

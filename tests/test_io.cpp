@@ -4,8 +4,8 @@
 
 #include <charconv>
 #include <cmath>
-#include <cstring>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -690,21 +690,25 @@ TEST(IoBroad, ChildProcessReaderMatchesInProcess) {
   const fs::path d = tempDir();
   const fs::path a = d / "full.hdf5";
   const fs::path b = d / "nopos.hdf5";
-  const std::string py = "/usr/bin/python3 -c 'import h5py, numpy as np\n"
-                         "r = np.random.default_rng(7); n = 1001\n"
-                         "for path, pos in ((\"" + a.string() + "\", True), (\"" + b.string() + "\", False)):\n"
-                         "  f = h5py.File(path, \"w\")\n"
-                         "  for k in (\"imu_gyr\", \"imu_acc\", \"imu_mag\"): f[k] = r.normal(size=(n, 3))\n"
-                         "  q = r.normal(size=(n, 4)); q[5:9] = np.nan; f[\"opt_quat\"] = q\n"
-                         "  if pos: f[\"opt_pos\"] = r.normal(size=(n, 3))\n"
-                         "  f[\"movement\"] = r.integers(0, 2, n).astype(bool)\n"
-                         "  f.attrs[\"sampling_rate\"] = 285.714\n"
-                         "  if pos: f.attrs[\"info\"] = \"a trial, \\u00b5T\"\n"
-                         "  f.close()'";
+  const std::string py =
+      "/usr/bin/python3 -c 'import h5py, numpy as np\n"
+      "r = np.random.default_rng(7); n = 1001\n"
+      "for path, pos in ((\"" +
+      a.string() + "\", True), (\"" + b.string() +
+      "\", False)):\n"
+      "  f = h5py.File(path, \"w\")\n"
+      "  for k in (\"imu_gyr\", \"imu_acc\", \"imu_mag\"): f[k] = r.normal(size=(n, 3))\n"
+      "  q = r.normal(size=(n, 4)); q[5:9] = np.nan; f[\"opt_quat\"] = q\n"
+      "  if pos: f[\"opt_pos\"] = r.normal(size=(n, 3))\n"
+      "  f[\"movement\"] = r.integers(0, 2, n).astype(bool)\n"
+      "  f.attrs[\"sampling_rate\"] = 285.714\n"
+      "  if pos: f.attrs[\"info\"] = \"a trial, \\u00b5T\"\n"
+      "  f.close()'";
   ASSERT_EQ(std::system(py.c_str()), 0);
   const auto same = [](const auto& x, const auto& y) {
     return x.rows() == y.rows() && x.cols() == y.cols() &&
-           (x.size() == 0 || std::memcmp(x.data(), y.data(), static_cast<std::size_t>(x.size()) * sizeof(double)) == 0);
+           (x.size() == 0 ||
+            std::memcmp(x.data(), y.data(), static_cast<std::size_t>(x.size()) * sizeof(double)) == 0);
   };
   for (const fs::path& f : {a, b}) {
     const BroadTrial child = readBroad(f.string());

@@ -244,18 +244,20 @@ struct BroadTrial {
 /// unreadable, DataError (with the file name) when it is not HDF5, lacks a required dataset or
 /// attribute (imu_gyr, imu_acc, imu_mag, opt_quat, movement, sampling_rate; named in the message), or
 /// a dataset has the wrong shape (expected vs found). HDF5's own error printing is silenced.
-/// Not thread-safe (the HDF5 library is the serial build).
 ///
-/// On Linux the HDF5 library runs in a forked child process: libhdf5 1.10 itself crashes (heap
-/// over-read, segfault in H5Dopen2) on some corrupt files that fuzzing produced, and there the crash
-/// becomes a DataError naming the file ("the HDF5 library crashed reading this file ...") instead
-/// of taking the calling program down. The child hands the arrays back through an anonymous memory
-/// file; this costs a fork and one copy of the data (a few ms per BROAD trial, docs/performance.md).
+/// On Linux the HDF5 library runs in a reader process forked at the first call and kept while it
+/// is used (it exits after 5 s idle or with the caller): libhdf5 1.10 itself crashes (heap
+/// over-read, segfault in H5Dopen2) on some corrupt files that fuzzing produced, and there the
+/// crash becomes a DataError naming the file ("the HDF5 library crashed reading this file ...")
+/// instead of taking the calling program down; the next call forks a new reader. The arrays come
+/// back through an anonymous memory file (one copy; docs/performance.md). Calls from several
+/// threads are served one at a time.
 [[nodiscard]] BroadTrial readBroad(const std::string& path);
 
-/// readBroad() in the calling process, without the child process: slightly faster, same results
-/// and errors, but a file that crashes libhdf5 crashes the caller. For fuzzing (coverage must be
-/// seen in-process) and for callers that isolate the read themselves.
+/// readBroad() in the calling process, without the reader process: same results and errors, but a
+/// file that crashes libhdf5 crashes the caller, and it is not thread-safe (the HDF5 library is
+/// the serial build). For fuzzing (coverage must be seen in-process) and for callers that isolate
+/// the read themselves.
 [[nodiscard]] BroadTrial readBroadInProcess(const std::string& path);
 
 /// Read only imu_gyr / imu_acc / imu_mag and sampling_rate of a BROAD file as samples with

@@ -88,17 +88,19 @@ Mat4<T> quatRight(const Quat<T>& q) {
 }
 
 /// Unit quaternion of the rotation vector `rv` (angle |rv| about rv/|rv|), eq. (A6).
-/// expQuat(rv) equals the paper's exp_q(rv/2). Exact Taylor branch near zero.
+/// expQuat(rv) equals the paper's exp_q(rv/2). Taylor branch for small angles.
 template <typename T>
 Quat<T> expQuat(const Vec3<T>& rv) {
   const T th2 = rv.squaredNorm();
-  const T th = std::sqrt(th2);
   T c, s;  // cos(th/2), sin(th/2)/th
-  if (th < T(1e-4)) {
-    // Taylor to 4th order: error far below machine epsilon at this angle.
-    c = T(1) - th2 / T(8) + th2 * th2 / T(384);
-    s = T(0.5) - th2 / T(48) + th2 * th2 / T(3840);
+  if (th2 < T(0.0025)) {
+    // |rv| < 0.05 rad (a filter's per-sample rotations and corrections): Taylor to θ⁶, first
+    // omitted terms θ⁸/10321920 and θ⁸/185794560 (< 4e-18 at 0.05 rad) — no sin/cos, no sqrt.
+    const T th4 = th2 * th2;
+    c = T(1) - th2 / T(8) + th4 / T(384) - th4 * th2 / T(46080);
+    s = T(0.5) - th2 / T(48) + th4 / T(3840) - th4 * th2 / T(645120);
   } else {
+    const T th = std::sqrt(th2);
     c = std::cos(th / T(2));
     s = std::sin(th / T(2)) / th;
   }
