@@ -2,6 +2,7 @@
 # Sources are listed explicitly (no globbing); add a new file on its own line.
 add_library(orient SHARED
   ekf21.cpp
+  ekf21_avx2.cpp
   simulate.cpp
   io_csv.cpp
   io_hdf5.cpp

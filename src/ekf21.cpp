@@ -3,8 +3,13 @@
 #include "orient/ekf21.hpp"
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <stdexcept>
 #include <string>
+#include <string_view>
+
+#include "ekf21_kernels.hpp"
 
 namespace orient {
 
@@ -214,8 +219,13 @@ void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
   //   rest,rest  = D P_rest,rest D.
   // Products are lazy (coefficient-based, unrolled): for these sizes Eigen would otherwise go
   // through its general GEMM kernel (packing, blocking), which costs more than the arithmetic.
-  Eigen::Matrix<T, 14, 3> Mt = P.template leftCols<3>();
-  Mt.noalias() += P.template middleCols<3>(3).lazyProduct(A.transpose());
+  Eigen::Matrix<T, 14, 3> Mt;
+  if (detail::ekfSimdPath() == detail::SimdPath::kAvx2Fma) {
+    detail::timeColumnsAvx2(P.data(), A.data(), Mt.data());
+  } else {
+    Mt = P.template leftCols<3>();
+    Mt.noalias() += P.template middleCols<3>(3).lazyProduct(A.transpose());
+  }
   Mat3<T> Pee = Mt.template topRows<3>();
   Pee.noalias() += A.lazyProduct(Mt.template middleRows<3>(3));
   const T phis[3] = {phi_g, phi_a, phi_m};
@@ -276,11 +286,11 @@ Vec3<T> solveLower(const Chol3<T>& L, const Vec3<T>& e) {
   return Vec3<T>(z0, z1, z2);
 }
 
-// P ← P − W Wᵀ (P symmetric 14×14, W 14×3). Only the lower triangle is computed, in fixed-size,
-// vectorisable column pairs (rows j..13 of columns j, j+1: 112 of the 196 entries, 2×2 diagonal
-// tiles included), then the strictly upper 2×2 tiles are copied from their transposes, unrolled
-// (a loop over single entries, strided, cost more than the arithmetic it saved; the full square
-// costs 75 % more flops). P stays exactly symmetric.
+// P ← P − W Wᵀ (P symmetric 14×14, W 14×3), portable path (src/ekf21_avx2.cpp has the AVX2 one).
+// Only the lower triangle is computed, in fixed-size, vectorisable column pairs (rows j..13 of
+// columns j, j+1: 112 of the 196 entries, 2×2 diagonal tiles included); mirrorLowerTiles() then
+// copies the strictly upper 2×2 tiles from their transposes, unrolled (a loop over single entries,
+// strided, cost more than the arithmetic it saved; the full square costs 75 % more flops).
 template <typename T, int J = 0>
 void subtractSymmetricOuter(Eigen::Matrix<T, 14, 14>* P, const Eigen::Matrix<T, 14, 3>& W) {
   if constexpr (J < 14) {
@@ -314,6 +324,25 @@ void mirrorLowerTiles(Eigen::Matrix<T, 14, 14>* P) {
 
 }  // namespace
 
+namespace detail {
+
+SimdPath ekfSimdPath() {
+  static const SimdPath path = [] {
+    const char* env = std::getenv("ORIENT_SIMD");
+    const std::string_view want = env ? env : "";
+    if (want == "generic") return SimdPath::kGeneric;
+    if (!want.empty() && want != "auto" && want != "avx2") {
+      std::fprintf(stderr, "orient: ORIENT_SIMD=%s not understood (generic, avx2, auto); using auto\n", env);
+    }
+    return cpuHasAvx2Fma() ? SimdPath::kAvx2Fma : SimdPath::kGeneric;
+  }();
+  return path;
+}
+
+const char* simdPathName(SimdPath path) { return path == SimdPath::kAvx2Fma ? "avx2+fma" : "generic"; }
+
+}  // namespace detail
+
 // Measurement update, eq. (16)–(18), with the second step of §4. H has two non-zero blocks:
 // H_eta (3×3) on η and the identity on one bias block. First step: ε, S₁ = H P Hᵀ + R and the
 // normalised innovation squared d² = εᵀ S₁⁻¹ ε. Second step (covariance inflation): when d²
@@ -323,27 +352,40 @@ void mirrorLowerTiles(Eigen::Matrix<T, 14, 14>* P) {
 // P ← (I − K H) P (I − K H)ᵀ + K (λR) Kᵀ = P − K Cᵀ − C Kᵀ + K S₂ Kᵀ with C = P Hᵀ.
 // Evaluation (docs/performance.md): K = C S₂⁻¹ is the optimal gain for S₂, so K S₂ Kᵀ = K Cᵀ = C Kᵀ
 // and the Joseph form equals P − C S₂⁻¹ Cᵀ exactly (in exact arithmetic; the dense reference test
-// checks the two to 1e-9). With S₂ = L Lᵀ (Cholesky) and W = C L⁻ᵀ (14×3): P ← P − W Wᵀ, which is
-// symmetric to the last bit (each (i,j) and (j,i) sum the same products); z = L⁻¹ ε gives
-// d² = zᵀ z and δx = K ε = W z. C and S use only the non-zero blocks and columns of H.
+// checks the two to 1e-9). With S₂ = L Lᵀ (Cholesky) and W = C L⁻ᵀ (14×3): P ← P − W Wᵀ; z = L⁻¹ ε
+// gives d² = zᵀ z and δx = K ε = W z. C and S use only the non-zero blocks and columns of H.
 template <typename T>
 T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned eta_cols, int b,
                               const Eigen::Matrix<T, 3, 2>* H_ref, T r_var, bool* inflated) {
   using MatNx3 = Eigen::Matrix<T, 14, 3>;
   MatP& P = s_.P;
   const int bo = 3 * b;
+  const bool avx2 = detail::ekfSimdPath() == detail::SimdPath::kAvx2Fma;
   // C = P Hᵀ and S = H C + R over the non-zero blocks of H, as column axpys down contiguous,
   // fixed-size columns of P (C.col(c) += P.col(k) H(c, k)): Eigen's lazy products over these
   // transposed operands measured slower (docs/performance.md).
-  MatNx3 C = P.template middleCols<3>(bo);
   // Only the η columns in eta_cols (bit k: column k of H_eta is not zero) enter.
   if (!H_eta) eta_cols = 0;
-  for (int c = 0; c < 3; ++c) {
+  MatNx3 C;
+  if (avx2) {
+    detail::GainTerm<T> terms[5];
+    int n = 0;
     for (int k = 0; k < 3; ++k) {
-      if (eta_cols & (1u << k)) C.col(c).noalias() += P.col(k) * (*H_eta)(c, k);
+      if (eta_cols & (1u << k)) terms[n++] = {k, {(*H_eta)(0, k), (*H_eta)(1, k), (*H_eta)(2, k)}};
     }
     if (H_ref) {
-      for (int k = 0; k < 2; ++k) C.col(c).noalias() += P.col(12 + k) * (*H_ref)(c, k);
+      for (int k = 0; k < 2; ++k) terms[n++] = {12 + k, {(*H_ref)(0, k), (*H_ref)(1, k), (*H_ref)(2, k)}};
+    }
+    detail::gainColumnsAvx2(P.data(), bo, terms, n, C.data());
+  } else {
+    C = P.template middleCols<3>(bo);
+    for (int c = 0; c < 3; ++c) {
+      for (int k = 0; k < 3; ++k) {
+        if (eta_cols & (1u << k)) C.col(c).noalias() += P.col(k) * (*H_eta)(c, k);
+      }
+      if (H_ref) {
+        for (int k = 0; k < 2; ++k) C.col(c).noalias() += P.col(12 + k) * (*H_ref)(c, k);
+      }
     }
   }
   Mat3<T> S = C.template middleRows<3>(bo);
@@ -368,17 +410,22 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned e
     z = solveLower(L, eps);
     *inflated = true;
   }
-  // W = C L⁻ᵀ, column by column (W Lᵀ = C)
-  // (reciprocals: three scalar divisions instead of 21 vector ones)
-  const T i00 = T(1) / L.l00, i11 = T(1) / L.l11, i22 = T(1) / L.l22;
-  MatNx3 W;
-  W.col(0) = C.col(0) * i00;
-  W.col(1) = (C.col(1) - L.l10 * W.col(0)) * i11;
-  W.col(2) = (C.col(2) - L.l20 * W.col(0) - L.l21 * W.col(1)) * i22;
-  const Eigen::Matrix<T, 14, 1> dx =
-      W.col(0) * z(0) + W.col(1) * z(1) + W.col(2) * z(2);  // eq. (16), K ε = W z
-  subtractSymmetricOuter(&P, W);                            // eq. (18), Joseph form = P − W Wᵀ
-  mirrorLowerTiles(&P);
+  Eigen::Matrix<T, 14, 1> dx;
+  if (avx2) {
+    const T l[6] = {L.l00, L.l10, L.l11, L.l20, L.l21, L.l22};
+    detail::correctAvx2(P.data(), C.data(), l, z.data(), dx.data());  // the same three steps as below
+  } else {
+    // W = C L⁻ᵀ, column by column (W Lᵀ = C)
+    // (reciprocals: three scalar divisions instead of 21 vector ones)
+    const T i00 = T(1) / L.l00, i11 = T(1) / L.l11, i22 = T(1) / L.l22;
+    MatNx3 W;
+    W.col(0) = C.col(0) * i00;
+    W.col(1) = (C.col(1) - L.l10 * W.col(0)) * i11;
+    W.col(2) = (C.col(2) - L.l20 * W.col(0) - L.l21 * W.col(1)) * i22;
+    dx = W.col(0) * z(0) + W.col(1) * z(1) + W.col(2) * z(2);  // eq. (16), K ε = W z
+    subtractSymmetricOuter(&P, W);                             // eq. (18), Joseph form = P − W Wᵀ
+    mirrorLowerTiles(&P);
+  }
   applyCorrection(dx);
   return nis;
 }

@@ -1,0 +1,174 @@
+// AVX2+FMA kernels of Ekf21 (src/ekf21_kernels.hpp). Every function here that uses AVX2 carries
+// __attribute__((target("avx2,fma"))) and is only called after cpuHasAvx2Fma(); the file includes no
+// Eigen and no other inline library code, so nothing compiled for AVX2 can be picked by the linker
+// for a caller on a CPU without it.
+#include <immintrin.h>
+
+#include "ekf21_kernels.hpp"
+
+#define ORIENT_AVX2 __attribute__((target("avx2,fma"), always_inline)) inline
+
+namespace orient::detail {
+
+namespace {
+
+constexpr int kN = 14;
+
+// A 14-row column in registers: double as 4 + 4 + 4 + 2 rows, float as 8 + 4 + 2.
+template <typename T>
+struct Col;
+
+template <>
+struct Col<double> {
+  __m256d a, b, c;
+  __m128d d;
+  ORIENT_AVX2 static Col load(const double* p) {
+    return {_mm256_loadu_pd(p), _mm256_loadu_pd(p + 4), _mm256_loadu_pd(p + 8), _mm_loadu_pd(p + 12)};
+  }
+  ORIENT_AVX2 void store(double* p) const {
+    _mm256_storeu_pd(p, a);
+    _mm256_storeu_pd(p + 4, b);
+    _mm256_storeu_pd(p + 8, c);
+    _mm_storeu_pd(p + 12, d);
+  }
+  ORIENT_AVX2 Col scaled(double s) const {
+    const __m256d v = _mm256_set1_pd(s);
+    return {_mm256_mul_pd(a, v), _mm256_mul_pd(b, v), _mm256_mul_pd(c, v),
+            _mm_mul_pd(d, _mm256_castpd256_pd128(v))};
+  }
+  // this += x s
+  ORIENT_AVX2 void fmadd(const Col& x, double s) {
+    const __m256d v = _mm256_set1_pd(s);
+    a = _mm256_fmadd_pd(x.a, v, a);
+    b = _mm256_fmadd_pd(x.b, v, b);
+    c = _mm256_fmadd_pd(x.c, v, c);
+    d = _mm_fmadd_pd(x.d, _mm256_castpd256_pd128(v), d);
+  }
+  // this −= x s
+  ORIENT_AVX2 void fnmadd(const Col& x, double s) {
+    const __m256d v = _mm256_set1_pd(s);
+    a = _mm256_fnmadd_pd(x.a, v, a);
+    b = _mm256_fnmadd_pd(x.b, v, b);
+    c = _mm256_fnmadd_pd(x.c, v, c);
+    d = _mm_fnmadd_pd(x.d, _mm256_castpd256_pd128(v), d);
+  }
+};
+
+template <>
+struct Col<float> {
+  __m256 a;
+  __m128 b, c;  // c: rows 12, 13 in the low half
+  ORIENT_AVX2 static Col load(const float* p) {
+    return {_mm256_loadu_ps(p), _mm_loadu_ps(p + 8),
+            _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(p + 12))};
+  }
+  ORIENT_AVX2 void store(float* p) const {
+    _mm256_storeu_ps(p, a);
+    _mm_storeu_ps(p + 8, b);
+    _mm_storel_pi(reinterpret_cast<__m64*>(p + 12), c);
+  }
+  ORIENT_AVX2 Col scaled(float s) const {
+    const __m256 v = _mm256_set1_ps(s);
+    const __m128 v4 = _mm256_castps256_ps128(v);
+    return {_mm256_mul_ps(a, v), _mm_mul_ps(b, v4), _mm_mul_ps(c, v4)};
+  }
+  ORIENT_AVX2 void fmadd(const Col& x, float s) {
+    const __m256 v = _mm256_set1_ps(s);
+    const __m128 v4 = _mm256_castps256_ps128(v);
+    a = _mm256_fmadd_ps(x.a, v, a);
+    b = _mm_fmadd_ps(x.b, v4, b);
+    c = _mm_fmadd_ps(x.c, v4, c);
+  }
+  ORIENT_AVX2 void fnmadd(const Col& x, float s) {
+    const __m256 v = _mm256_set1_ps(s);
+    const __m128 v4 = _mm256_castps256_ps128(v);
+    a = _mm256_fnmadd_ps(x.a, v, a);
+    b = _mm_fnmadd_ps(x.b, v4, b);
+    c = _mm_fnmadd_ps(x.c, v4, c);
+  }
+};
+
+template <typename T>
+ORIENT_AVX2 void gainColumns(const T* P, int bias_col, const GainTerm<T>* terms, int n_terms, T* C) {
+  Col<T> c0 = Col<T>::load(P + kN * bias_col);
+  Col<T> c1 = Col<T>::load(P + kN * (bias_col + 1));
+  Col<T> c2 = Col<T>::load(P + kN * (bias_col + 2));
+  for (int t = 0; t < n_terms; ++t) {
+    const Col<T> p = Col<T>::load(P + kN * terms[t].col);
+    c0.fmadd(p, terms[t].h[0]);
+    c1.fmadd(p, terms[t].h[1]);
+    c2.fmadd(p, terms[t].h[2]);
+  }
+  c0.store(C);
+  c1.store(C + kN);
+  c2.store(C + 2 * kN);
+}
+
+template <typename T>
+ORIENT_AVX2 void correct(T* P, const T* C, const T* L, const T* z, T* dx) {
+  // W Lᵀ = C, column by column
+  const T i00 = T(1) / L[0], i11 = T(1) / L[2], i22 = T(1) / L[5];
+  const Col<T> w0 = Col<T>::load(C).scaled(i00);
+  Col<T> w1 = Col<T>::load(C + kN);
+  w1.fnmadd(w0, L[1]);
+  w1 = w1.scaled(i11);
+  Col<T> w2 = Col<T>::load(C + 2 * kN);
+  w2.fnmadd(w0, L[3]);
+  w2.fnmadd(w1, L[4]);
+  w2 = w2.scaled(i22);
+  Col<T> d = w0.scaled(z[0]);
+  d.fmadd(w1, z[1]);
+  d.fmadd(w2, z[2]);
+  d.store(dx);
+  // W in memory once, for the scalar W(j, k) of each column
+  alignas(32) T W[3][16];
+  w0.store(W[0]);
+  w1.store(W[1]);
+  w2.store(W[2]);
+  for (int j = 0; j < kN; ++j) {
+    Col<T> col = Col<T>::load(P + kN * j);
+    col.fnmadd(w0, W[0][j]);
+    col.fnmadd(w1, W[1][j]);
+    col.fnmadd(w2, W[2][j]);
+    col.store(P + kN * j);
+  }
+}
+
+template <typename T>
+ORIENT_AVX2 void timeColumns(const T* P, const T* A, T* Mt) {
+  const Col<T> g0 = Col<T>::load(P + 3 * kN), g1 = Col<T>::load(P + 4 * kN), g2 = Col<T>::load(P + 5 * kN);
+  for (int c = 0; c < 3; ++c) {
+    Col<T> m = Col<T>::load(P + c * kN);
+    m.fmadd(g0, A[c]);  // A(c, 0), column-major
+    m.fmadd(g1, A[c + 3]);
+    m.fmadd(g2, A[c + 6]);
+    m.store(Mt + c * kN);
+  }
+}
+
+}  // namespace
+
+bool cpuHasAvx2Fma() {
+  // libgcc's feature test also requires the OS to save the YMM registers (XGETBV).
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+}
+
+#define ORIENT_AVX2_FN __attribute__((target("avx2,fma")))
+
+ORIENT_AVX2_FN void gainColumnsAvx2(const double* P, int b, const GainTerm<double>* t, int n, double* C) {
+  gainColumns(P, b, t, n, C);
+}
+ORIENT_AVX2_FN void gainColumnsAvx2(const float* P, int b, const GainTerm<float>* t, int n, float* C) {
+  gainColumns(P, b, t, n, C);
+}
+ORIENT_AVX2_FN void correctAvx2(double* P, const double* C, const double* L, const double* z, double* dx) {
+  correct(P, C, L, z, dx);
+}
+ORIENT_AVX2_FN void correctAvx2(float* P, const float* C, const float* L, const float* z, float* dx) {
+  correct(P, C, L, z, dx);
+}
+ORIENT_AVX2_FN void timeColumnsAvx2(const double* P, const double* A, double* Mt) { timeColumns(P, A, Mt); }
+ORIENT_AVX2_FN void timeColumnsAvx2(const float* P, const float* A, float* Mt) { timeColumns(P, A, Mt); }
+
+}  // namespace orient::detail

@@ -1,0 +1,50 @@
+// Covariance kernels of Ekf21 (internal), with a run-time choice of instruction set.
+//
+// The hot part of the filter is arithmetic on 14-row columns of its 14×14 covariance: the gain
+// columns C = P Hᵀ, W = C L⁻ᵀ, the rank-3 update P ← P − W Wᵀ (docs/performance.md). With the
+// x86-64 baseline (SSE2: two doubles per register, no fused multiply-add, two-operand instructions)
+// a multiply-add down a column costs about three instructions per two rows; with AVX2 and FMA one
+// instruction does four rows. The default build carries both: the portable code (Eigen, for
+// whatever instruction set the build targets, in src/ekf21.cpp) and AVX2+FMA kernels written with
+// intrinsics in functions marked __attribute__((target("avx2,fma"))) (src/ekf21_avx2.cpp), chosen
+// once per process from CPUID. No Eigen code is compiled for AVX2, so no inline function exists
+// twice with different instruction sets.
+//
+// ORIENT_SIMD=generic in the environment forces the portable path (the tests run the filter both
+// ways; results agree to rounding: FMA rounds once where the portable code rounds twice).
+#pragma once
+
+namespace orient::detail {
+
+enum class SimdPath { kGeneric, kAvx2Fma };
+
+/// The path Ekf21 takes in this process (decided once, on first use).
+SimdPath ekfSimdPath();
+/// "generic" or "avx2+fma".
+const char* simdPathName(SimdPath path);
+/// True if this CPU and OS can run the AVX2+FMA kernels.
+bool cpuHasAvx2Fma();
+
+/// Column `col` of P entering C = P Hᵀ with coefficients h: C(:, c) += P(:, col) h[c].
+template <typename T>
+struct GainTerm {
+  int col;
+  T h[3];
+};
+
+// AVX2+FMA kernels. All matrices are column-major with leading dimension 14 (P 14×14, C and W
+// 14×3, Mt 14×3, dx 14); call only when cpuHasAvx2Fma().
+//
+// gainColumns: C = P(:, bias_col .. bias_col+2) + Σ_t P(:, t.col) t.hᵀ.
+void gainColumnsAvx2(const double* P, int bias_col, const GainTerm<double>* terms, int n_terms, double* C);
+void gainColumnsAvx2(const float* P, int bias_col, const GainTerm<float>* terms, int n_terms, float* C);
+// correct: W = C L⁻ᵀ (L = [l00, l10, l11, l20, l21, l22], the lower Cholesky factor of S), dx = W z,
+// P ← P − W Wᵀ over the full square. P stays symmetric to the last bit: (i, j) and (j, i) subtract
+// the same products in the same order.
+void correctAvx2(double* P, const double* C, const double* L, const double* z, double* dx);
+void correctAvx2(float* P, const float* C, const float* L, const float* z, float* dx);
+// timeColumns: Mt = P(:, 0..2) + P(:, 3..5) Aᵀ (A 3×3), the η columns of F P (eq. (19)).
+void timeColumnsAvx2(const double* P, const double* A, double* Mt);
+void timeColumnsAvx2(const float* P, const float* A, float* Mt);
+
+}  // namespace orient::detail
