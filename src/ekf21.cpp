@@ -33,10 +33,22 @@ void gaussMarkov(T lambda, T rw2, T dt, T* phi, T* q) {
   }
 }
 
+// R̃ᵀ [r×], the Jacobian ∂(R̃ᵀ r)/∂η (jacobianRefEta), in closed form from the rows of R̃:
+// with [r×] = [[0, −z, y], [z, 0, −x], [−y, x, 0]], column k is R̃ᵀ times column k of [r×].
+template <typename T>
+Mat3<T> refJacobian(const Mat3<T>& R, const Vec3<T>& r) {
+  Mat3<T> H;
+  H.col(0) = r(2) * R.row(1).transpose() - r(1) * R.row(2).transpose();
+  H.col(1) = r(0) * R.row(2).transpose() - r(2) * R.row(0).transpose();
+  H.col(2) = r(1) * R.row(0).transpose() - r(0) * R.row(1).transpose();
+  return H;
+}
+
 }  // namespace
 
 template <typename T>
-Ekf21<T>::Ekf21(const Ekf21Params& params) : p_(params) {
+Ekf21<T>::Ekf21(const Ekf21Params& params)
+    : p_(params), avx2_(detail::ekfSimdPath() == detail::SimdPath::kAvx2Fma) {
   setup();
   reset();
 }
@@ -184,21 +196,23 @@ void Ekf21<T>::initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, 
 // G Q Gᵀ = diag(N_g² T I, q_g I, q_a I, q_m I) (R̃ R̃ᵀ = I, J_r J_rᵀ = I + O(|ωT|²)). P ← F P Fᵀ + G Q Gᵀ is
 // evaluated over the non-zero blocks only.
 template <typename T>
-void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
+Mat3<T> Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
   const Vec3T omega = gyr - s_.bias_gyr;  // eq. (21)
   const Vec3T phi = omega * dt;
-  // exp_q and the right Jacobian J_r of the same rotation vector share one sin/cos of θ/2:
-  // J_r = I − a[φ×] + b[φ×]², a = (1 − cos θ)/θ² = 2 sin²(θ/2)/θ², b = (θ − sin θ)/θ³.
-  const T th = phi.norm();
+  // exp_q and the right Jacobian J_r = I − a[φ×] + b[φ×]² of the same rotation vector: below
+  // 0.05 rad per sample (any MEMS gyroscope at ≥ 100 Hz) both are polynomials in θ², otherwise one
+  // sin/cos of θ/2 serves both (a = 2 sin²(θ/2)/θ², b = (θ − sin θ)/θ³).
+  const T th2 = phi.squaredNorm();
   QuatT dq;
   Mat3<T> Jr;
-  if (th < T(1e-3)) {
+  if (th2 < T(0.0025)) {
     dq = expQuat<T>(phi);  // Taylor branches
     Jr = rightJacobian(phi);
   } else {
+    const T th = std::sqrt(th2);
     const T sh = std::sin(th / T(2)), ch = std::cos(th / T(2));
     dq = QuatT(ch, sh / th * phi(0), sh / th * phi(1), sh / th * phi(2));
-    const T a = T(2) * sh * sh / (th * th), bcoef = (th - T(2) * sh * ch) / (th * th * th);
+    const T a = T(2) * sh * sh / th2, bcoef = (th - T(2) * sh * ch) / (th2 * th);
     const Mat3<T> K = skew(phi);
     Jr = Mat3<T>::Identity() - a * K + bcoef * K.lazyProduct(K);
   }
@@ -219,13 +233,16 @@ void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
   //   rest,rest  = D P_rest,rest D.
   // Products are lazy (coefficient-based, unrolled): for these sizes Eigen would otherwise go
   // through its general GEMM kernel (packing, blocking), which costs more than the arithmetic.
-  Eigen::Matrix<T, 14, 3> Mt;
-  if (detail::ekfSimdPath() == detail::SimdPath::kAvx2Fma) {
-    detail::timeColumnsAvx2(P.data(), A.data(), Mt.data());
-  } else {
-    Mt = P.template leftCols<3>();
-    Mt.noalias() += P.template middleCols<3>(3).lazyProduct(A.transpose());
+  const T qeta = (saturated ? c_.gyr_sat_n2 : c_.gyr_n2) * dt;
+  const T q_ref = c_.ref_rw2 * dt;
+  if (avx2_ && phi_g == T(1) && phi_a == T(1) && phi_m == T(1)) {
+    // Random-walk biases (the default): the same blocks in one AVX2 pass (src/ekf21_avx2.cpp).
+    const T q[5] = {qeta, q_g, q_a, q_m, q_ref};
+    detail::timeCovarianceAvx2(P.data(), A.data(), q);
+    return R;
   }
+  Eigen::Matrix<T, 14, 3> Mt = P.template leftCols<3>();
+  Mt.noalias() += P.template middleCols<3>(3).lazyProduct(A.transpose());
   Mat3<T> Pee = Mt.template topRows<3>();
   Pee.noalias() += A.lazyProduct(Mt.template middleRows<3>(3));
   const T phis[3] = {phi_g, phi_a, phi_m};
@@ -240,16 +257,15 @@ void Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
   P.template bottomLeftCorner<11, 3>() = Mt.template bottomRows<11>();
   P.template topRightCorner<3, 11>() = Mt.template bottomRows<11>().transpose();
   // + G Q Gᵀ
-  const T qeta = (saturated ? c_.gyr_sat_n2 : c_.gyr_n2) * dt;
   for (int i = 0; i < 3; ++i) {
     P(i, i) += qeta;
     P(3 + i, 3 + i) += q_g;
     P(6 + i, 6 + i) += q_a;
     P(9 + i, 9 + i) += q_m;
   }
-  const T q_ref = c_.ref_rw2 * dt;
   P(12, 12) += q_ref;
   P(13, 13) += q_ref;
+  return R;
 }
 
 namespace {
@@ -360,7 +376,7 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned e
   using MatNx3 = Eigen::Matrix<T, 14, 3>;
   MatP& P = s_.P;
   const int bo = 3 * b;
-  const bool avx2 = detail::ekfSimdPath() == detail::SimdPath::kAvx2Fma;
+  const bool avx2 = avx2_;
   // C = P Hᵀ and S = H C + R over the non-zero blocks of H, as column axpys down contiguous,
   // fixed-size columns of P (C.col(c) += P.col(k) H(c, k)): Eigen's lazy products over these
   // transposed operands measured slower (docs/performance.md).
@@ -454,7 +470,7 @@ typename Ekf21<T>::Vec3T Ekf21<T>::predictMag(const QuatT& q, const Vec3T& bias_
 // With R = exp([η×]) R̃:  Rᵀ r ≈ R̃ᵀ (I − [η×]) r = R̃ᵀ r + R̃ᵀ [r×] η.
 template <typename T>
 Mat3<T> Ekf21<T>::jacobianRefEta(const QuatT& q, const Vec3T& r) {
-  return q.toRotationMatrix().transpose() * skew(r);
+  return refJacobian(q.toRotationMatrix(), r);
 }
 
 template <typename T>
@@ -585,27 +601,29 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     s_.lp_gyr += k * (gyr - s_.lp_gyr);
     s_.lp_acc += k * (acc - s_.lp_acc);
   }
-  timeUpdate(gyr, dt, saturated);
+  Mat3<T> R = timeUpdate(gyr, dt, saturated);  // of the propagated orientation
   if (!s_.init_done) {
     accumulateInit(gyr, acc, m, mag_usable, dt);
     if (!s_.init_done) flags |= kFlagInitialising;
+    R = s_.q_earth_body.toRotationMatrix();  // the window may have just initialised it
   }
 
-  const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
   // Accelerometer: y_a = Rᵀ(−g_n) + x_a + v_a, eq. (5), with the linear acceleration as noise.
   if (acc_ok) {
-    const Vec3T g_up(T(0), T(0), c_.gravity);
-    // Addition beyond the paper: the specific force low-passed in the earth frame (acc_lowpass_tau).
-    Vec3T acc_meas = acc;
+    // ε = y − (Rᵀ g_up + x_a), g_up = (0, 0, g); Rᵀ e_z is the third row of R.
+    Vec3T eps;
     if (p_.acc_lowpass_tau > 0) {
+      // Addition beyond the paper: the specific force low-passed in the earth frame
+      // (acc_lowpass_tau); y = Rᵀ f_lp + x_a, so ε = Rᵀ (f_lp − g_up).
       const Vec3T f_earth = R * (acc - s_.bias_acc);
       if (s_.lp_acc_earth.squaredNorm() == T(0)) s_.lp_acc_earth = f_earth;
       s_.lp_acc_earth += dt / (T(p_.acc_lowpass_tau) + dt) * (f_earth - s_.lp_acc_earth);
-      acc_meas = R.transpose() * s_.lp_acc_earth + s_.bias_acc;
+      eps = R.transpose() * Vec3T(s_.lp_acc_earth(0), s_.lp_acc_earth(1), s_.lp_acc_earth(2) - c_.gravity);
+    } else {
+      eps = acc - s_.bias_acc - c_.gravity * R.row(2).transpose();
     }
-    const Vec3T eps = acc_meas - (R.transpose() * g_up + s_.bias_acc);
     // Rᵀ [g_up×]: its third column is zero (g_up × e_z = 0), so only η columns 0, 1 enter.
-    const Mat3<T> H = R.transpose().lazyProduct(skew(g_up));
+    const Mat3<T> H = refJacobian(R, Vec3T(T(0), T(0), c_.gravity));
     bool inflated = false;
     s_.nis_acc = measurementUpdate(eps, &H, 0b011u, 2, nullptr, c_.acc_n2 / dt, &inflated);
     if (inflated) flags |= kFlagAccInflated | kFlagAccDisturbed;
@@ -617,9 +635,10 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
   if (mag_usable && s_.mag_ref_earth.squaredNorm() > T(0)) {
     const Mat3<T> Rm = s_.q_earth_body.toRotationMatrix();
     const Vec3T mc = m - s_.bias_mag;
+    const T mc_norm = mc.norm();
     const T ref_norm = s_.mag_ref_earth.norm();
     const Vec3T up_body = Rm.row(2).transpose();
-    const T dip_meas = std::asin(std::clamp(-up_body.dot(mc) / mc.norm(), T(-1), T(1)));
+    const T dip_meas = std::asin(std::clamp(-up_body.dot(mc) / mc_norm, T(-1), T(1)));
     const T dip_ref = std::asin(std::clamp(-s_.mag_ref_earth(2) / ref_norm, T(-1), T(1)));
     // Tolerances widen with the uncertainty of x_m (2σ; 3σ let a disturbance in, 1σ blocked
     // learning), so that an unlearnt hard-iron offset is
@@ -628,12 +647,11 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
                                 s_.P.template block<2, 2>(12, 12).trace() / T(2));
     const T norm_tol = std::max(c_.mag_norm_tol * ref_norm, T(2) * sigma_m);
     const T dip_tol = c_.dip_tol + T(2) * sigma_m / ref_norm;
-    const bool disturbed =
-        std::abs(mc.norm() - ref_norm) > norm_tol || std::abs(dip_meas - dip_ref) > dip_tol;
+    const bool disturbed = std::abs(mc_norm - ref_norm) > norm_tol || std::abs(dip_meas - dip_ref) > dip_tol;
     s_.mag_ok_time = disturbed ? T(0) : s_.mag_ok_time + dt;
     s_.mag_bad_time = disturbed ? s_.mag_bad_time + dt : T(0);
     const T klp = dt / (T(1) + dt);
-    s_.lp_mag_norm += klp * (mc.norm() - s_.lp_mag_norm);
+    s_.lp_mag_norm += klp * (mc_norm - s_.lp_mag_norm);
     s_.lp_mag_dip += klp * (dip_meas - s_.lp_mag_dip);
     if (p_.mag_rejection && s_.mag_bad_time > T(p_.mag_accept_time)) {
       // Off the reference for so long that the reference is what is wrong (a new place, a
@@ -653,12 +671,12 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       flags |= kFlagReinitialised;
     } else {
       const Vec3T eps = m - (Rm.transpose() * s_.mag_ref_earth + s_.bias_mag);
-      const Mat3<T> H = Rm.transpose().lazyProduct(skew(s_.mag_ref_earth));
+      const Mat3<T> H = refJacobian(Rm, s_.mag_ref_earth);
       // Heading only: η is in the earth frame, so its z component is the rotation about the
       // vertical; dropping the x, y columns keeps the field from tilting the estimate.
       const unsigned eta_cols = p_.mag_heading_only ? 0b100u : 0b111u;
       bool inflated = false;
-      // ∂h/∂(m_N, m_U) = R̃ᵀ [e_north, e_up]
+      // ∂h/∂(m_N, m_U) = R̃ᵀ [e_north, e_up] (rows 1 and 2 of R̃)
       const Eigen::Matrix<T, 3, 2> Href = Rm.transpose().template rightCols<2>();
       s_.nis_mag = measurementUpdate(eps, &H, eta_cols, 3, &Href, c_.mag_n2 / dt, &inflated);
       if (inflated) flags |= kFlagMagInflated;

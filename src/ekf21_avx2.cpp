@@ -135,15 +135,37 @@ ORIENT_AVX2 void correct(T* P, const T* C, const T* L, const T* z, T* dx) {
 }
 
 template <typename T>
-ORIENT_AVX2 void timeColumns(const T* P, const T* A, T* Mt) {
+ORIENT_AVX2 void timeCovariance(T* P, const T* A, const T* q) {
+  alignas(32) T Mt[3][16];
   const Col<T> g0 = Col<T>::load(P + 3 * kN), g1 = Col<T>::load(P + 4 * kN), g2 = Col<T>::load(P + 5 * kN);
   for (int c = 0; c < 3; ++c) {
     Col<T> m = Col<T>::load(P + c * kN);
     m.fmadd(g0, A[c]);  // A(c, 0), column-major
     m.fmadd(g1, A[c + 3]);
     m.fmadd(g2, A[c + 6]);
-    m.store(Mt + c * kN);
+    m.store(Mt[c]);
   }
+  // E = Mt(0..2, :) + A Mt(3..5, :), symmetrised into the η,η block
+  T E[3][3];
+  for (int c = 0; c < 3; ++c) {
+    for (int i = 0; i < 3; ++i) {
+      E[c][i] = Mt[c][i] + A[i] * Mt[c][3] + A[i + 3] * Mt[c][4] + A[i + 6] * Mt[c][5];
+    }
+  }
+  for (int c = 0; c < 3; ++c) {
+    for (int i = 0; i < 3; ++i) P[c * kN + i] = T(0.5) * (E[c][i] + E[i][c]);
+  }
+  // rows 3..13 of the η columns, and their mirror in the η rows
+  for (int c = 0; c < 3; ++c) {
+    for (int i = 3; i < kN; ++i) {
+      P[c * kN + i] = Mt[c][i];
+      P[i * kN + c] = Mt[c][i];
+    }
+  }
+  for (int i = 0; i < 3; ++i) P[i * (kN + 1)] += q[0];
+  for (int i = 3; i < 12; ++i) P[i * (kN + 1)] += q[1 + (i - 3) / 3];
+  P[12 * (kN + 1)] += q[4];
+  P[13 * (kN + 1)] += q[4];
 }
 
 }  // namespace
@@ -168,7 +190,9 @@ ORIENT_AVX2_FN void correctAvx2(double* P, const double* C, const double* L, con
 ORIENT_AVX2_FN void correctAvx2(float* P, const float* C, const float* L, const float* z, float* dx) {
   correct(P, C, L, z, dx);
 }
-ORIENT_AVX2_FN void timeColumnsAvx2(const double* P, const double* A, double* Mt) { timeColumns(P, A, Mt); }
-ORIENT_AVX2_FN void timeColumnsAvx2(const float* P, const float* A, float* Mt) { timeColumns(P, A, Mt); }
+ORIENT_AVX2_FN void timeCovarianceAvx2(double* P, const double* A, const double* q) {
+  timeCovariance(P, A, q);
+}
+ORIENT_AVX2_FN void timeCovarianceAvx2(float* P, const float* A, const float* q) { timeCovariance(P, A, q); }
 
 }  // namespace orient::detail

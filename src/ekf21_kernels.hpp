@@ -43,8 +43,11 @@ void gainColumnsAvx2(const float* P, int bias_col, const GainTerm<float>* terms,
 // the same products in the same order.
 void correctAvx2(double* P, const double* C, const double* L, const double* z, double* dx);
 void correctAvx2(float* P, const float* C, const float* L, const float* z, float* dx);
-// timeColumns: Mt = P(:, 0..2) + P(:, 3..5) Aᵀ (A 3×3), the η columns of F P (eq. (19)).
-void timeColumnsAvx2(const double* P, const double* A, double* Mt);
-void timeColumnsAvx2(const float* P, const float* A, float* Mt);
+// timeCovariance: P ← F P Fᵀ + G Q Gᵀ for random-walk biases (φ = 1), F = I except the block
+// A = ∂η'/∂x_g (3×3): with Mt = P(:, 0..2) + P(:, 3..5) Aᵀ, the η columns become Mt (rows 3..13,
+// mirrored into the η rows), the η,η block ½ (E + Eᵀ) with E = Mt(0..2, :) + A Mt(3..5, :), and
+// q = [N_g² T, q_g, q_a, q_m, q_ref] is added to the diagonal blocks η, x_g, x_a, x_m, (m_N, m_U).
+void timeCovarianceAvx2(double* P, const double* A, const double* q);
+void timeCovarianceAvx2(float* P, const float* A, const float* q);
 
 }  // namespace orient::detail

@@ -275,7 +275,7 @@ class Ekf21 {
   void initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, bool still, const Vec3T& gyr_mean,
                       T window_time);
   void setMagRef(T norm, T dip_rad);
-  void timeUpdate(const Vec3T& gyr, T dt, bool saturated);
+  Mat3<T> timeUpdate(const Vec3T& gyr, T dt, bool saturated);  ///< returns R of the propagated q
   /// Generic measurement update with H = [H_eta, 0.., I (at bias block), 0..]; bias_block = 1,2,3
   /// (x_g, x_a, x_m). Returns the NIS of the first step; sets *inflated when the second step acted.
   /// H_eta (3×3) and H_ref (3×2, the block on [m_N, m_U]) may be null (zero blocks); only the
@@ -295,6 +295,7 @@ class Ekf21 {
   Ekf21Params p_;
   Coeffs c_{};
   Ekf21State<T> s_;
+  bool avx2_ = false;         ///< covariance kernels: AVX2+FMA (src/ekf21_kernels.hpp) or portable
   bool state_given_ = false;  ///< set by setState(): the next step checks the incoming state too
 };
 

@@ -146,17 +146,20 @@ Mat3<T> expRot(const Vec3<T>& rv) {
 template <typename T>
 Mat3<T> rightJacobian(const Vec3<T>& phi) {
   const T th2 = phi.squaredNorm();
-  const T th = std::sqrt(th2);
   T a, b;  // (1 - cos th)/th², (th - sin th)/th³
-  if (th < T(1e-3)) {
-    a = T(0.5) - th2 / T(24) + th2 * th2 / T(720);
-    b = T(1) / T(6) - th2 / T(120) + th2 * th2 / T(5040);
+  if (th2 < T(0.0025)) {
+    // |φ| < 0.05 rad (as in expQuat): Taylor to θ⁶, first omitted terms θ⁸/3628800 and
+    // θ⁸/39916800 (< 1.1e-17 at 0.05 rad); no sin/cos, no sqrt, no cancellation in θ − sin θ.
+    const T th4 = th2 * th2;
+    a = T(0.5) - th2 / T(24) + th4 / T(720) - th4 * th2 / T(40320);
+    b = T(1) / T(6) - th2 / T(120) + th4 / T(5040) - th4 * th2 / T(362880);
   } else {
+    const T th = std::sqrt(th2);
     a = (T(1) - std::cos(th)) / th2;
     b = (th - std::sin(th)) / (th2 * th);
   }
   const Mat3<T> K = skew(phi);
-  return Mat3<T>::Identity() - a * K + b * K * K;
+  return Mat3<T>::Identity() - a * K + b * K.lazyProduct(K);
 }
 
 /// Rotation vector of a rotation matrix (via the quaternion, eq. (A5) done stably by Eigen).
