@@ -37,11 +37,34 @@ void gaussMarkov(T lambda, T rw2, T dt, T* phi, T* q) {
 // with [r×] = [[0, −z, y], [z, 0, −x], [−y, x, 0]], column k is R̃ᵀ times column k of [r×].
 template <typename T>
 Mat3<T> refJacobian(const Mat3<T>& R, const Vec3<T>& r) {
+  const T x = r(0), y = r(1), z = r(2);
   Mat3<T> H;
-  H.col(0) = r(2) * R.row(1).transpose() - r(1) * R.row(2).transpose();
-  H.col(1) = r(0) * R.row(2).transpose() - r(2) * R.row(0).transpose();
-  H.col(2) = r(1) * R.row(0).transpose() - r(0) * R.row(1).transpose();
+  for (int i = 0; i < 3; ++i) {
+    H(i, 0) = z * R(1, i) - y * R(2, i);
+    H(i, 1) = x * R(2, i) - z * R(0, i);
+    H(i, 2) = y * R(0, i) - x * R(1, i);
+  }
   return H;
+}
+
+// |α − β| > tol for two dip angles α, β ∈ [−π/2, π/2] given by their sines, without asin:
+// α − β ∈ [−π, π], so |α − β| > tol ⇔ cos(α − β) < cos(tol) (tol ∈ [0, π]), and
+// cos(α − β) = cos α cos β + sin α sin β with both cosines ≥ 0. cos(tol) below 0.5 rad (any
+// sensible tolerance: 5° plus 2σ of x_m over |m_n|) by its Taylor series to t¹⁰ (error < 1e-12).
+template <typename T>
+bool dipDiffers(T sin_a, T sin_b, T tol) {
+  if (!(tol < T(std::numbers::pi))) return false;
+  T cos_tol;
+  if (tol < T(0.5)) {
+    const T t2 = tol * tol;
+    cos_tol = T(1) + t2 * (T(-1) / T(2) + t2 * (T(1) / T(24) + t2 * (T(-1) / T(720) +
+                                                                     t2 * (T(1) / T(40320) - t2 / T(3628800)))));
+  } else {
+    cos_tol = std::cos(tol);
+  }
+  const T cos_diff = std::sqrt((T(1) - sin_a) * (T(1) + sin_a)) * std::sqrt((T(1) - sin_b) * (T(1) + sin_b)) +
+                     sin_a * sin_b;
+  return cos_diff < cos_tol;
 }
 
 }  // namespace
@@ -109,7 +132,7 @@ template <typename T>
 void Ekf21<T>::setMagRef(T norm, T dip) {
   if (s_.lp_mag_norm == T(0)) {
     s_.lp_mag_norm = norm;
-    s_.lp_mag_dip = dip;
+    s_.lp_mag_dip_sin = std::sin(dip);
   }
   s_.mag_ref_earth = Vec3T(T(0), norm * std::cos(dip), -norm * std::sin(dip));
 }
@@ -382,33 +405,29 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned e
   // transposed operands measured slower (docs/performance.md).
   // Only the η columns in eta_cols (bit k: column k of H_eta is not zero) enter.
   if (!H_eta) eta_cols = 0;
+  // The non-zero columns of H besides the bias block: column t.col of P enters with t.h = H(:, col).
+  detail::GainTerm<T> terms[5];
+  int n = 0;
+  for (int k = 0; k < 3; ++k) {
+    if (eta_cols & (1u << k)) terms[n++] = {k, {(*H_eta)(0, k), (*H_eta)(1, k), (*H_eta)(2, k)}};
+  }
+  if (H_ref) {
+    for (int k = 0; k < 2; ++k) terms[n++] = {12 + k, {(*H_ref)(0, k), (*H_ref)(1, k), (*H_ref)(2, k)}};
+  }
   MatNx3 C;
   if (avx2) {
-    detail::GainTerm<T> terms[5];
-    int n = 0;
-    for (int k = 0; k < 3; ++k) {
-      if (eta_cols & (1u << k)) terms[n++] = {k, {(*H_eta)(0, k), (*H_eta)(1, k), (*H_eta)(2, k)}};
-    }
-    if (H_ref) {
-      for (int k = 0; k < 2; ++k) terms[n++] = {12 + k, {(*H_ref)(0, k), (*H_ref)(1, k), (*H_ref)(2, k)}};
-    }
     detail::gainColumnsAvx2(P.data(), bo, terms, n, C.data());
   } else {
     C = P.template middleCols<3>(bo);
-    for (int c = 0; c < 3; ++c) {
-      for (int k = 0; k < 3; ++k) {
-        if (eta_cols & (1u << k)) C.col(c).noalias() += P.col(k) * (*H_eta)(c, k);
-      }
-      if (H_ref) {
-        for (int k = 0; k < 2; ++k) C.col(c).noalias() += P.col(12 + k) * (*H_ref)(c, k);
-      }
+    for (int t = 0; t < n; ++t) {
+      for (int c = 0; c < 3; ++c) C.col(c).noalias() += P.col(terms[t].col) * terms[t].h[c];
     }
   }
+  // S = H C + R: the bias rows of C plus one 3×3 outer product per term
   Mat3<T> S = C.template middleRows<3>(bo);
-  for (int k = 0; k < 3; ++k) {
-    if (eta_cols & (1u << k)) S.noalias() += H_eta->col(k).lazyProduct(C.row(k));
+  for (int t = 0; t < n; ++t) {
+    S.noalias() += Eigen::Map<const Vec3T>(terms[t].h).lazyProduct(C.row(terms[t].col));
   }
-  if (H_ref) S.noalias() += H_ref->lazyProduct(C.template bottomRows<2>());
   for (int k = 0; k < 3; ++k) S(k, k) += r_var;
   *inflated = false;
   Chol3<T> L;
@@ -638,8 +657,9 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     const T mc_norm = mc.norm();
     const T ref_norm = s_.mag_ref_earth.norm();
     const Vec3T up_body = Rm.row(2).transpose();
-    const T dip_meas = std::asin(std::clamp(-up_body.dot(mc) / mc_norm, T(-1), T(1)));
-    const T dip_ref = std::asin(std::clamp(-s_.mag_ref_earth(2) / ref_norm, T(-1), T(1)));
+    // sines of the measured and the reference dip (no asin per sample: see dipDiffers)
+    const T sin_dip_meas = std::clamp(-up_body.dot(mc) / mc_norm, T(-1), T(1));
+    const T sin_dip_ref = std::clamp(-s_.mag_ref_earth(2) / ref_norm, T(-1), T(1));
     // Tolerances widen with the uncertainty of x_m (2σ; 3σ let a disturbance in, 1σ blocked
     // learning), so that an unlearnt hard-iron offset is
     // not mistaken for a disturbance (it would then never be learnt).
@@ -647,16 +667,17 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
                                 s_.P.template block<2, 2>(12, 12).trace() / T(2));
     const T norm_tol = std::max(c_.mag_norm_tol * ref_norm, T(2) * sigma_m);
     const T dip_tol = c_.dip_tol + T(2) * sigma_m / ref_norm;
-    const bool disturbed = std::abs(mc_norm - ref_norm) > norm_tol || std::abs(dip_meas - dip_ref) > dip_tol;
+    const bool disturbed =
+        std::abs(mc_norm - ref_norm) > norm_tol || dipDiffers(sin_dip_meas, sin_dip_ref, dip_tol);
     s_.mag_ok_time = disturbed ? T(0) : s_.mag_ok_time + dt;
     s_.mag_bad_time = disturbed ? s_.mag_bad_time + dt : T(0);
     const T klp = dt / (T(1) + dt);
     s_.lp_mag_norm += klp * (mc_norm - s_.lp_mag_norm);
-    s_.lp_mag_dip += klp * (dip_meas - s_.lp_mag_dip);
+    s_.lp_mag_dip_sin += klp * (sin_dip_meas - s_.lp_mag_dip_sin);
     if (p_.mag_rejection && s_.mag_bad_time > T(p_.mag_accept_time)) {
       // Off the reference for so long that the reference is what is wrong (a new place, a
       // magnet fixed to the sensor): take the present field as the new m_n.
-      setMagRef(s_.lp_mag_norm, s_.lp_mag_dip);
+      setMagRef(s_.lp_mag_norm, std::asin(std::clamp(s_.lp_mag_dip_sin, T(-1), T(1))));
       s_.P.template bottomRows<2>().setZero();
       s_.P.template rightCols<2>().setZero();
       s_.P(12, 12) = s_.P(13, 13) = T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0);
