@@ -57,13 +57,14 @@ bool dipDiffers(T sin_a, T sin_b, T tol) {
   T cos_tol;
   if (tol < T(0.5)) {
     const T t2 = tol * tol;
-    cos_tol = T(1) + t2 * (T(-1) / T(2) + t2 * (T(1) / T(24) + t2 * (T(-1) / T(720) +
-                                                                     t2 * (T(1) / T(40320) - t2 / T(3628800)))));
+    cos_tol =
+        T(1) + t2 * (T(-1) / T(2) +
+                     t2 * (T(1) / T(24) + t2 * (T(-1) / T(720) + t2 * (T(1) / T(40320) - t2 / T(3628800)))));
   } else {
     cos_tol = std::cos(tol);
   }
-  const T cos_diff = std::sqrt((T(1) - sin_a) * (T(1) + sin_a)) * std::sqrt((T(1) - sin_b) * (T(1) + sin_b)) +
-                     sin_a * sin_b;
+  const T cos_diff =
+      std::sqrt((T(1) - sin_a) * (T(1) + sin_a)) * std::sqrt((T(1) - sin_b) * (T(1) + sin_b)) + sin_a * sin_b;
   return cos_diff < cos_tol;
 }
 
@@ -236,8 +237,7 @@ Mat3<T> Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
     const T sh = std::sin(th / T(2)), ch = std::cos(th / T(2));
     dq = QuatT(ch, sh / th * phi(0), sh / th * phi(1), sh / th * phi(2));
     const T a = T(2) * sh * sh / th2, bcoef = (th - T(2) * sh * ch) / (th2 * th);
-    const Mat3<T> K = skew(phi);
-    Jr = Mat3<T>::Identity() - a * K + bcoef * K.lazyProduct(K);
+    Jr = rightJacobianFrom(phi, th2, a, bcoef);
   }
   s_.q_earth_body = (s_.q_earth_body * dq).normalized();  // eq. (9)
   const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
@@ -294,34 +294,35 @@ Mat3<T> Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
 namespace {
 
 // Cholesky factor L (lower) of a symmetric 3×3 matrix S = L Lᵀ, reading the lower triangle only.
-// Returns false (L undefined) unless S is positive definite with finite entries.
+// Returns false (L undefined) unless S is positive definite with finite entries. The diagonal is
+// kept as reciprocals (i00 = 1/l00, ...): three divisions per factor, every later use multiplies.
 template <typename T>
 struct Chol3 {
-  T l00, l10, l11, l20, l21, l22;
+  T i00, l10, i11, l20, l21, i22;
 };
 
 template <typename T>
 bool cholesky3(const Mat3<T>& S, Chol3<T>* L) {
   const T d0 = S(0, 0);
   if (!(d0 > T(0)) || !std::isfinite(d0)) return false;
-  const T l00 = std::sqrt(d0);
-  const T l10 = S(1, 0) / l00, l20 = S(2, 0) / l00;
+  const T i00 = T(1) / std::sqrt(d0);
+  const T l10 = S(1, 0) * i00, l20 = S(2, 0) * i00;
   const T d1 = S(1, 1) - l10 * l10;
   if (!(d1 > T(0)) || !std::isfinite(d1)) return false;
-  const T l11 = std::sqrt(d1);
-  const T l21 = (S(2, 1) - l20 * l10) / l11;
+  const T i11 = T(1) / std::sqrt(d1);
+  const T l21 = (S(2, 1) - l20 * l10) * i11;
   const T d2 = S(2, 2) - l20 * l20 - l21 * l21;
   if (!(d2 > T(0)) || !std::isfinite(d2)) return false;
-  *L = Chol3<T>{l00, l10, l11, l20, l21, std::sqrt(d2)};
+  *L = Chol3<T>{i00, l10, i11, l20, l21, T(1) / std::sqrt(d2)};
   return true;
 }
 
 // z = L⁻¹ e (forward substitution)
 template <typename T>
 Vec3<T> solveLower(const Chol3<T>& L, const Vec3<T>& e) {
-  const T z0 = e(0) / L.l00;
-  const T z1 = (e(1) - L.l10 * z0) / L.l11;
-  const T z2 = (e(2) - L.l20 * z0 - L.l21 * z1) / L.l22;
+  const T z0 = e(0) * L.i00;
+  const T z1 = (e(1) - L.l10 * z0) * L.i11;
+  const T z2 = (e(2) - L.l20 * z0 - L.l21 * z1) * L.i22;
   return Vec3<T>(z0, z1, z2);
 }
 
@@ -447,16 +448,14 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned e
   }
   Eigen::Matrix<T, 14, 1> dx;
   if (avx2) {
-    const T l[6] = {L.l00, L.l10, L.l11, L.l20, L.l21, L.l22};
+    const T l[6] = {L.i00, L.l10, L.i11, L.l20, L.l21, L.i22};
     detail::correctAvx2(P.data(), C.data(), l, z.data(), dx.data());  // the same three steps as below
   } else {
     // W = C L⁻ᵀ, column by column (W Lᵀ = C)
-    // (reciprocals: three scalar divisions instead of 21 vector ones)
-    const T i00 = T(1) / L.l00, i11 = T(1) / L.l11, i22 = T(1) / L.l22;
     MatNx3 W;
-    W.col(0) = C.col(0) * i00;
-    W.col(1) = (C.col(1) - L.l10 * W.col(0)) * i11;
-    W.col(2) = (C.col(2) - L.l20 * W.col(0) - L.l21 * W.col(1)) * i22;
+    W.col(0) = C.col(0) * L.i00;
+    W.col(1) = (C.col(1) - L.l10 * W.col(0)) * L.i11;
+    W.col(2) = (C.col(2) - L.l20 * W.col(0) - L.l21 * W.col(1)) * L.i22;
     dx = W.col(0) * z(0) + W.col(1) * z(1) + W.col(2) * z(2);  // eq. (16), K ε = W z
     subtractSymmetricOuter(&P, W);                             // eq. (18), Joseph form = P − W Wᵀ
     mirrorLowerTiles(&P);
@@ -466,9 +465,11 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned e
 }
 
 // Relinearisation, eq. (20)/(27): q̃ ← exp_q(η̂/2) ⊗ q̃, η̂ ← 0; the biases take their corrections.
+// The product of two unit quaternions is unit to rounding (≈1e-16); the time update of every
+// sample normalises q̃, so the correction does not (a sqrt and a division per update saved).
 template <typename T>
 void Ekf21<T>::applyCorrection(const Eigen::Matrix<T, 14, 1>& dx) {
-  s_.q_earth_body = (expQuat<T>(dx.template head<3>()) * s_.q_earth_body).normalized();
+  s_.q_earth_body = expQuat<T>(dx.template head<3>()) * s_.q_earth_body;
   s_.bias_gyr += dx.template segment<3>(3);
   s_.bias_acc += dx.template segment<3>(6);
   s_.bias_mag += dx.template segment<3>(9);
@@ -855,11 +856,15 @@ bool Ekf21<T>::healthy(bool full) const {
   // entry reaches the diagonal within two samples anyway (the time update mixes the x_g rows into
   // η, and every measurement update adds W(i,:)² to each variance), so the bound on detection is
   // 16 samples, and the cost is a 14-term instead of a 196-term sum per sample.
-  const auto var = s_.P.diagonal().array();
   T sum = s_.q_earth_body.coeffs().sum() + s_.bias_gyr.sum() + s_.bias_acc.sum() + s_.bias_mag.sum() +
-          s_.mag_ref_earth.sum() + var.sum();
+          s_.mag_ref_earth.sum();
+  T var_min = s_.P(0, 0);
+  for (int i = 0; i < 14; ++i) {
+    sum += s_.P(i, i);
+    var_min = std::min(var_min, s_.P(i, i));
+  }
   if (full) sum += s_.P.sum();
-  return std::isfinite(sum) && (var >= T(0)).all();
+  return std::isfinite(sum) && var_min >= T(0);  // a NaN variance makes the sum NaN
 }
 
 template <typename T>

@@ -106,8 +106,8 @@ ORIENT_AVX2 void gainColumns(const T* P, int bias_col, const GainTerm<T>* terms,
 
 template <typename T>
 ORIENT_AVX2 void correct(T* P, const T* C, const T* L, const T* z, T* dx) {
-  // W Lᵀ = C, column by column
-  const T i00 = T(1) / L[0], i11 = T(1) / L[2], i22 = T(1) / L[5];
+  // W Lᵀ = C, column by column (L's diagonal comes as reciprocals)
+  const T i00 = L[0], i11 = L[2], i22 = L[5];
   const Col<T> w0 = Col<T>::load(C).scaled(i00);
   Col<T> w1 = Col<T>::load(C + kN);
   w1.fnmadd(w0, L[1]);

@@ -38,7 +38,8 @@ struct GainTerm {
 // gainColumns: C = P(:, bias_col .. bias_col+2) + Σ_t P(:, t.col) t.hᵀ.
 void gainColumnsAvx2(const double* P, int bias_col, const GainTerm<double>* terms, int n_terms, double* C);
 void gainColumnsAvx2(const float* P, int bias_col, const GainTerm<float>* terms, int n_terms, float* C);
-// correct: W = C L⁻ᵀ (L = [l00, l10, l11, l20, l21, l22], the lower Cholesky factor of S), dx = W z,
+// correct: W = C L⁻ᵀ (L = [1/l00, l10, 1/l11, l20, l21, 1/l22], the lower Cholesky factor of S with
+// its diagonal as reciprocals), dx = W z,
 // P ← P − W Wᵀ over the full square. P stays symmetric to the last bit: (i, j) and (j, i) subtract
 // the same products in the same order.
 void correctAvx2(double* P, const double* C, const double* L, const double* z, double* dx);

@@ -142,6 +142,18 @@ Mat3<T> expRot(const Vec3<T>& rv) {
 }
 
 /// Right Jacobian of SO(3): exp(φ + δ) ≈ exp(φ) exp(J_r(φ) δ) for small δ (rotation vectors),
+/// I − a [φ×] + b [φ×]², written out with [φ×]² = φ φᵀ − θ² I: (1 − b θ²) I − a [φ×] + b φ φᵀ.
+template <typename T>
+Mat3<T> rightJacobianFrom(const Vec3<T>& phi, T th2, T a, T b) {
+  const T x = phi(0), y = phi(1), z = phi(2);
+  const T d = T(1) - b * th2;
+  Mat3<T> J;
+  J << d + b * x * x, a * z + b * x * y, -a * y + b * x * z,  //
+      -a * z + b * x * y, d + b * y * y, a * x + b * y * z,   //
+      a * y + b * x * z, -a * x + b * y * z, d + b * z * z;
+  return J;
+}
+
 /// J_r(φ) = I − (1 − cos θ)/θ² [φ×] + (θ − sin θ)/θ³ [φ×]², with a Taylor branch near zero.
 template <typename T>
 Mat3<T> rightJacobian(const Vec3<T>& phi) {
@@ -158,8 +170,7 @@ Mat3<T> rightJacobian(const Vec3<T>& phi) {
     a = (T(1) - std::cos(th)) / th2;
     b = (th - std::sin(th)) / (th2 * th);
   }
-  const Mat3<T> K = skew(phi);
-  return Mat3<T>::Identity() - a * K + b * K.lazyProduct(K);
+  return rightJacobianFrom(phi, th2, a, b);
 }
 
 /// Rotation vector of a rotation matrix (via the quaternion, eq. (A5) done stably by Eigen).
