@@ -35,14 +35,15 @@ void gaussMarkov(T lambda, T rw2, T dt, T* phi, T* q) {
 
 // R̃ᵀ [r×], the Jacobian ∂(R̃ᵀ r)/∂η (jacobianRefEta), in closed form from the rows of R̃:
 // with [r×] = [[0, −z, y], [z, 0, −x], [−y, x, 0]], column k is R̃ᵀ times column k of [r×].
+// Only the columns in `cols` (bit k: column k) are computed; the others are set to zero.
 template <typename T>
-Mat3<T> refJacobian(const Mat3<T>& R, const Vec3<T>& r) {
+inline Mat3<T> refJacobian(const Mat3<T>& R, const Vec3<T>& r, unsigned cols = 0b111u) {
   const T x = r(0), y = r(1), z = r(2);
-  Mat3<T> H;
+  Mat3<T> H = Mat3<T>::Zero();
   for (int i = 0; i < 3; ++i) {
-    H(i, 0) = z * R(1, i) - y * R(2, i);
-    H(i, 1) = x * R(2, i) - z * R(0, i);
-    H(i, 2) = y * R(0, i) - x * R(1, i);
+    if (cols & 1u) H(i, 0) = z * R(1, i) - y * R(2, i);
+    if (cols & 2u) H(i, 1) = x * R(2, i) - z * R(0, i);
+    if (cols & 4u) H(i, 2) = y * R(0, i) - x * R(1, i);
   }
   return H;
 }
@@ -643,7 +644,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       eps = acc - s_.bias_acc - c_.gravity * R.row(2).transpose();
     }
     // Rᵀ [g_up×]: its third column is zero (g_up × e_z = 0), so only η columns 0, 1 enter.
-    const Mat3<T> H = refJacobian(R, Vec3T(T(0), T(0), c_.gravity));
+    const Mat3<T> H = refJacobian(R, Vec3T(T(0), T(0), c_.gravity), 0b011u);
     bool inflated = false;
     s_.nis_acc = measurementUpdate(eps, &H, 0b011u, 2, nullptr, c_.acc_n2 / dt, &inflated);
     if (inflated) flags |= kFlagAccInflated | kFlagAccDisturbed;
@@ -693,10 +694,10 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       flags |= kFlagReinitialised;
     } else {
       const Vec3T eps = m - (Rm.transpose() * s_.mag_ref_earth + s_.bias_mag);
-      const Mat3<T> H = refJacobian(Rm, s_.mag_ref_earth);
       // Heading only: η is in the earth frame, so its z component is the rotation about the
       // vertical; dropping the x, y columns keeps the field from tilting the estimate.
       const unsigned eta_cols = p_.mag_heading_only ? 0b100u : 0b111u;
+      const Mat3<T> H = refJacobian(Rm, s_.mag_ref_earth, eta_cols);
       bool inflated = false;
       // ∂h/∂(m_N, m_U) = R̃ᵀ [e_north, e_up] (rows 1 and 2 of R̃)
       const Eigen::Matrix<T, 3, 2> Href = Rm.transpose().template rightCols<2>();
