@@ -44,7 +44,8 @@ struct Col<double> {
     c = _mm256_fmadd_pd(x.c, v, c);
     d = _mm_fmadd_pd(x.d, _mm256_castpd256_pd128(v), d);
   }
-  // this −= x s
+  // this −= x s (not fmadd(x, −s): negating the scalar costs a load, an xor and a broadcast where
+  // vbroadcastsd from memory is one instruction — measured +191 instructions per 9D sample)
   ORIENT_AVX2 void fnmadd(const Col& x, double s) {
     const __m256d v = _mm256_set1_pd(s);
     a = _mm256_fnmadd_pd(x.a, v, a);
