@@ -401,7 +401,6 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned e
   using MatNx3 = Eigen::Matrix<T, 14, 3>;
   MatP& P = s_.P;
   const int bo = 3 * b;
-  const bool avx2 = avx2_;
   // C = P Hᵀ and S = H C + R over the non-zero blocks of H, as column axpys down contiguous,
   // fixed-size columns of P (C.col(c) += P.col(k) H(c, k)): Eigen's lazy products over these
   // transposed operands measured slower (docs/performance.md).
@@ -417,7 +416,7 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned e
     for (int k = 0; k < 2; ++k) terms[n++] = {12 + k, {(*H_ref)(0, k), (*H_ref)(1, k), (*H_ref)(2, k)}};
   }
   MatNx3 C;
-  if (avx2) {
+  if (avx2_) {
     detail::gainColumnsAvx2(P.data(), bo, terms, n, C.data());
   } else {
     C = P.template middleCols<3>(bo);
@@ -448,7 +447,7 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned e
     *inflated = true;
   }
   Eigen::Matrix<T, 14, 1> dx;
-  if (avx2) {
+  if (avx2_) {
     const T l[6] = {L.i00, L.l10, L.i11, L.l20, L.l21, L.i22};
     detail::correctAvx2(P.data(), C.data(), l, z.data(), dx.data());  // the same three steps as below
   } else {

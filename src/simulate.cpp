@@ -96,8 +96,7 @@ SimResult simulate(const SimConfig& c) {
     }
     Vec3<double> a_n = Vec3<double>::Zero();
     for (const auto& s : c.shaking) {
-      if (t >= s.t_start && t < s.t_end)
-        a_n += s.amplitude * std::sin(2 * kPi * s.frequency * t) * s.dir_earth.normalized();
+      if (t >= s.t_start && t < s.t_end) a_n += s.amplitude * std::sin(2 * kPi * s.frequency * t) * s.dir_earth.normalized();
     }
     Vec3<double> d_n = Vec3<double>::Zero();
     for (const auto& d : c.mag_disturbances) {

@@ -141,8 +141,8 @@ Mat3<T> expRot(const Vec3<T>& rv) {
   return Mat3<T>::Identity() + a * K + b * K * K;
 }
 
-/// Right Jacobian of SO(3): exp(φ + δ) ≈ exp(φ) exp(J_r(φ) δ) for small δ (rotation vectors),
-/// I − a [φ×] + b [φ×]², written out with [φ×]² = φ φᵀ − θ² I: (1 − b θ²) I − a [φ×] + b φ φᵀ.
+/// I − a [φ×] + b [φ×]² for given coefficients (θ² = |φ|²), written out with [φ×]² = φ φᵀ − θ² I:
+/// (1 − b θ²) I − a [φ×] + b φ φᵀ. rightJacobian() below, and callers that already have a and b.
 template <typename T>
 Mat3<T> rightJacobianFrom(const Vec3<T>& phi, T th2, T a, T b) {
   const T x = phi(0), y = phi(1), z = phi(2);
@@ -154,6 +154,7 @@ Mat3<T> rightJacobianFrom(const Vec3<T>& phi, T th2, T a, T b) {
   return J;
 }
 
+/// Right Jacobian of SO(3): exp(φ + δ) ≈ exp(φ) exp(J_r(φ) δ) for small δ (rotation vectors),
 /// J_r(φ) = I − (1 − cos θ)/θ² [φ×] + (θ − sin θ)/θ³ [φ×]², with a Taylor branch near zero.
 template <typename T>
 Mat3<T> rightJacobian(const Vec3<T>& phi) {
