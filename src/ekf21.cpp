@@ -59,14 +59,26 @@ bool dipDiffers(T sin_a, T sin_b, T tol) {
   if (tol < T(0.5)) {
     const T t2 = tol * tol;
     cos_tol =
-        T(1) + t2 * (T(-1) / T(2) +
-                     t2 * (T(1) / T(24) + t2 * (T(-1) / T(720) + t2 * (T(1) / T(40320) - t2 / T(3628800)))));
+        T(1) +
+        t2 * (T(-1.0 / 2) +
+              t2 * (T(1.0 / 24) + t2 * (T(-1.0 / 720) + t2 * (T(1.0 / 40320) + t2 * T(-1.0 / 3628800)))));
   } else {
     cos_tol = std::cos(tol);
   }
   const T cos_diff =
       std::sqrt((T(1) - sin_a) * (T(1) + sin_a)) * std::sqrt((T(1) - sin_b) * (T(1) + sin_b)) + sin_a * sin_b;
   return cos_diff < cos_tol;
+}
+
+// q/|q| for a q that is unit up to rounding (the product of two unit quaternions): with
+// |q|² = 1 + δ, one Newton step for 1/√(1 + δ), s = (3 − |q|²)/2, leaves |s q|² = 1 − ¾δ² + O(δ³),
+// i.e. unit to rounding for |δ| < 1e-6, without the sqrt and the division (both on the chain of
+// dependent operations from one sample to the next). Anything further from unit is normalised.
+template <typename T>
+Quat<T> renormalized(const Quat<T>& q) {
+  const T n = q.squaredNorm();
+  if (!(std::abs(n - T(1)) < T(1e-6))) return q.normalized();
+  return Quat<T>(q.coeffs() * ((T(3) - n) * T(0.5)));
 }
 
 }  // namespace
@@ -100,6 +112,7 @@ void Ekf21<T>::setup() {
   c_.ref_rw2 = T(p_.mag_ref_rw * p_.mag_ref_rw);
   c_.gravity = T(p_.gravity);
   c_.gamma_scale = T(1.0 - p_.gamma * p_.gamma);
+  c_.inv_gamma_scale = T(1) / c_.gamma_scale;
   c_.gate = T(p_.inflation_gate);
   c_.mag_norm_tol = T(p_.mag_norm_tolerance);
   c_.dip_tol = deg2rad(T(p_.mag_dip_tolerance_deg));
@@ -108,6 +121,21 @@ void Ekf21<T>::setup() {
   c_.rest_n2 = c_.gyr_n2;
   c_.cos_heading_reset = std::cos(deg2rad(T(std::clamp(p_.heading_reset_deg, 0.0, 180.0))));
   c_.cos_tilt_reset = std::cos(deg2rad(T(std::clamp(p_.tilt_reset_deg, 0.0, 180.0))));
+  dtc_ = DtCoeffs{};  // the parameters behind them may have changed
+}
+
+template <typename T>
+const typename Ekf21<T>::DtCoeffs& Ekf21<T>::dtCoeffs(T dt) {
+  if (dt != dtc_.dt) {
+    dtc_.dt = dt;
+    dtc_.k_rest = dt / (T(p_.rest_filter_tau) + dt);
+    dtc_.k_acc_lp = dt / (T(p_.acc_lowpass_tau) + dt);
+    dtc_.k_mag_lp = dt / (T(1) + dt);  // the 1 s low-pass of the field for re-acceptance
+    dtc_.r_acc = c_.acc_n2 / dt;
+    dtc_.r_mag = c_.mag_n2 / dt;
+    dtc_.r_rest = c_.rest_n2 / dt;
+  }
+  return dtc_;
 }
 
 template <typename T>
@@ -240,7 +268,7 @@ Mat3<T> Ekf21<T>::timeUpdate(const Vec3T& gyr, T dt, bool saturated) {
     const T a = T(2) * sh * sh / th2, bcoef = (th - T(2) * sh * ch) / (th2 * th);
     Jr = rightJacobianFrom(phi, th2, a, bcoef);
   }
-  s_.q_earth_body = (s_.q_earth_body * dq).normalized();  // eq. (9)
+  s_.q_earth_body = renormalized(QuatT(s_.q_earth_body * dq));  // eq. (9)
   const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
   const Mat3<T> A = (-dt) * R.lazyProduct(Jr);  // ∂η'/∂x_g of eq. (19), exact
 
@@ -556,7 +584,7 @@ void Ekf21<T>::computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& m
                       T(1) - T(2) * (q.x() * q.x() + q.y() * q.y()));
   s_.lin_acc_body = acc - s_.bias_acc - c_.gravity * up_body;
   if (has_mag) {
-    s_.field_body = (mag - s_.bias_mag) / c_.gamma_scale;  // eq. (25)
+    s_.field_body = (mag - s_.bias_mag) * c_.inv_gamma_scale;  // eq. (25)
   } else {
     s_.field_body.setConstant(std::numeric_limits<T>::quiet_NaN());
   }
@@ -608,6 +636,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     if (saturated) flags |= kFlagGyrSaturated;
   }
 
+  const DtCoeffs& dtc = dtCoeffs(dt);
   // A state from setState() is checked before use; otherwise it is the one this step left healthy.
   const bool incoming_healthy = !state_given_ || healthy(true);
   state_given_ = false;
@@ -617,7 +646,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     s_.lp_acc = acc;
     s_.lp_started = true;
   } else {
-    const T k = dt / (T(p_.rest_filter_tau) + dt);
+    const T k = dtc.k_rest;
     s_.lp_gyr += k * (gyr - s_.lp_gyr);
     s_.lp_acc += k * (acc - s_.lp_acc);
   }
@@ -637,7 +666,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       // (acc_lowpass_tau); y = Rᵀ f_lp + x_a, so ε = Rᵀ (f_lp − g_up).
       const Vec3T f_earth = R * (acc - s_.bias_acc);
       if (s_.lp_acc_earth.squaredNorm() == T(0)) s_.lp_acc_earth = f_earth;
-      s_.lp_acc_earth += dt / (T(p_.acc_lowpass_tau) + dt) * (f_earth - s_.lp_acc_earth);
+      s_.lp_acc_earth += dtc.k_acc_lp * (f_earth - s_.lp_acc_earth);
       eps = R.transpose() * Vec3T(s_.lp_acc_earth(0), s_.lp_acc_earth(1), s_.lp_acc_earth(2) - c_.gravity);
     } else {
       eps = acc - s_.bias_acc - c_.gravity * R.row(2).transpose();
@@ -645,7 +674,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     // Rᵀ [g_up×]: its third column is zero (g_up × e_z = 0), so only η columns 0, 1 enter.
     const Mat3<T> H = refJacobian(R, Vec3T(T(0), T(0), c_.gravity), 0b011u);
     bool inflated = false;
-    s_.nis_acc = measurementUpdate(eps, &H, 0b011u, 2, nullptr, c_.acc_n2 / dt, &inflated);
+    s_.nis_acc = measurementUpdate(eps, &H, 0b011u, 2, nullptr, dtc.r_acc, &inflated);
     if (inflated) flags |= kFlagAccInflated | kFlagAccDisturbed;
     if (tiltReacquire(dt)) flags |= kFlagReinitialised;
   } else {
@@ -664,15 +693,15 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     // Tolerances widen with the uncertainty of x_m (2σ; 3σ let a disturbance in, 1σ blocked
     // learning), so that an unlearnt hard-iron offset is
     // not mistaken for a disturbance (it would then never be learnt).
-    const T sigma_m = std::sqrt(s_.P.template block<3, 3>(9, 9).trace() / T(3) +
-                                s_.P.template block<2, 2>(12, 12).trace() / T(2));
+    const T sigma_m = std::sqrt(s_.P.template block<3, 3>(9, 9).trace() * T(1.0 / 3) +
+                                s_.P.template block<2, 2>(12, 12).trace() * T(0.5));
     const T norm_tol = std::max(c_.mag_norm_tol * ref_norm, T(2) * sigma_m);
     const T dip_tol = c_.dip_tol + T(2) * sigma_m / ref_norm;
     const bool disturbed =
         std::abs(mc_norm - ref_norm) > norm_tol || dipDiffers(sin_dip_meas, sin_dip_ref, dip_tol);
     s_.mag_ok_time = disturbed ? T(0) : s_.mag_ok_time + dt;
     s_.mag_bad_time = disturbed ? s_.mag_bad_time + dt : T(0);
-    const T klp = dt / (T(1) + dt);
+    const T klp = dtc.k_mag_lp;
     s_.lp_mag_norm += klp * (mc_norm - s_.lp_mag_norm);
     s_.lp_mag_dip_sin += klp * (sin_dip_meas - s_.lp_mag_dip_sin);
     if (p_.mag_rejection && s_.mag_bad_time > T(p_.mag_accept_time)) {
@@ -700,7 +729,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       bool inflated = false;
       // ∂h/∂(m_N, m_U) = R̃ᵀ [e_north, e_up] (rows 1 and 2 of R̃)
       const Eigen::Matrix<T, 3, 2> Href = Rm.transpose().template rightCols<2>();
-      s_.nis_mag = measurementUpdate(eps, &H, eta_cols, 3, &Href, c_.mag_n2 / dt, &inflated);
+      s_.nis_mag = measurementUpdate(eps, &H, eta_cols, 3, &Href, dtc.r_mag, &inflated);
       if (inflated) flags |= kFlagMagInflated;
     }
   }
@@ -716,7 +745,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     }
     if (s_.rest_time >= T(p_.rest_time)) {
       bool inflated = false;
-      measurementUpdate(gyr - s_.bias_gyr, nullptr, 0u, 1, nullptr, c_.rest_n2 / dt, &inflated);
+      measurementUpdate(gyr - s_.bias_gyr, nullptr, 0u, 1, nullptr, dtc.r_rest, &inflated);
       flags |= kFlagStill;
     }
   }

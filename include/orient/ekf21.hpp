@@ -269,9 +269,17 @@ class Ekf21 {
  private:
   struct Coeffs {
     T gyr_n2, gyr_sat_n2, gyr_rw2, acc_n2, acc_rw2, mag_n2, mag_rw2, ref_rw2, rest_n2;
-    T gravity, gamma_scale, gate, cos_heading_reset, cos_tilt_reset, mag_norm_tol, dip_tol, rest_gyr,
-        rest_acc;
+    T gravity, gamma_scale, inv_gamma_scale, gate, cos_heading_reset, cos_tilt_reset, mag_norm_tol, dip_tol,
+        rest_gyr, rest_acc;
   };
+  /// Coefficients that depend on dt only (low-pass gains, measurement variances): recomputed when
+  /// dt changes, so that a log at a constant rate pays no division for them per sample.
+  struct DtCoeffs {
+    T dt = T(-1);                                       ///< the dt they were computed for (-1: none yet)
+    T k_rest = T(0), k_acc_lp = T(0), k_mag_lp = T(0);  ///< dt / (τ + dt) of the three low-passes
+    T r_acc = T(0), r_mag = T(0), r_rest = T(0);        ///< N² / dt of the three measurement updates
+  };
+  const DtCoeffs& dtCoeffs(T dt);
   void setup();
   void initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, bool still, const Vec3T& gyr_mean,
                       T window_time);
@@ -295,6 +303,7 @@ class Ekf21 {
 
   Ekf21Params p_;
   Coeffs c_{};
+  DtCoeffs dtc_{};
   Ekf21State<T> s_;
   bool avx2_ = false;         ///< covariance kernels: AVX2+FMA (src/ekf21_kernels.hpp) or portable
   bool state_given_ = false;  ///< set by setState(): the next step checks the incoming state too

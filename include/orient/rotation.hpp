@@ -96,9 +96,10 @@ Quat<T> expQuat(const Vec3<T>& rv) {
   if (th2 < T(0.0025)) {
     // |rv| < 0.05 rad (a filter's per-sample rotations and corrections): Taylor to θ⁶, first
     // omitted terms θ⁸/10321920 and θ⁸/185794560 (< 4e-18 at 0.05 rad) — no sin/cos, no sqrt.
-    const T th4 = th2 * th2;
-    c = T(1) - th2 / T(8) + th4 / T(384) - th4 * th2 / T(46080);
-    s = T(0.5) - th2 / T(48) + th4 / T(3840) - th4 * th2 / T(645120);
+    // Horner form with the reciprocals folded at compile time (a division by 384 is a real
+    // division: the compiler may not replace it by a product with an inexact reciprocal).
+    c = T(1) + th2 * (T(-1.0 / 8) + th2 * (T(1.0 / 384) + th2 * T(-1.0 / 46080)));
+    s = T(0.5) + th2 * (T(-1.0 / 48) + th2 * (T(1.0 / 3840) + th2 * T(-1.0 / 645120)));
   } else {
     const T th = std::sqrt(th2);
     c = std::cos(th / T(2));
@@ -163,9 +164,9 @@ Mat3<T> rightJacobian(const Vec3<T>& phi) {
   if (th2 < T(0.0025)) {
     // |φ| < 0.05 rad (as in expQuat): Taylor to θ⁶, first omitted terms θ⁸/3628800 and
     // θ⁸/39916800 (< 1.1e-17 at 0.05 rad); no sin/cos, no sqrt, no cancellation in θ − sin θ.
-    const T th4 = th2 * th2;
-    a = T(0.5) - th2 / T(24) + th4 / T(720) - th4 * th2 / T(40320);
-    b = T(1) / T(6) - th2 / T(120) + th4 / T(5040) - th4 * th2 / T(362880);
+    // Horner form, reciprocals folded at compile time (as in expQuat).
+    a = T(0.5) + th2 * (T(-1.0 / 24) + th2 * (T(1.0 / 720) + th2 * T(-1.0 / 40320)));
+    b = T(1.0 / 6) + th2 * (T(-1.0 / 120) + th2 * (T(1.0 / 5040) + th2 * T(-1.0 / 362880)));
   } else {
     const T th = std::sqrt(th2);
     a = (T(1) - std::cos(th)) / th2;
