@@ -324,7 +324,12 @@ namespace {
 
 // Cholesky factor L (lower) of a symmetric 3×3 matrix S = L Lᵀ, reading the lower triangle only.
 // Returns false (L undefined) unless S is positive definite with finite entries. The diagonal is
-// kept as reciprocals (i00 = 1/l00, ...): three divisions per factor, every later use multiplies.
+// kept as reciprocals (i00 = 1/l00, ...): every later use multiplies.
+// Evaluated through S = U D Uᵀ (U unit lower triangular, D = diag(d0, d1, d2)): the pivots and
+// their reciprocals e_k = 1/d_k need no square root, and the three square roots i_kk = √e_k come
+// last and independent of each other, so that the chain of dependent operations is three
+// divisions and one square root instead of three of each (this factor is on the path from one
+// sample to the next twice per sample).
 template <typename T>
 struct Chol3 {
   T i00, l10, i11, l20, l21, i22;
@@ -334,15 +339,16 @@ template <typename T>
 bool cholesky3(const Mat3<T>& S, Chol3<T>* L) {
   const T d0 = S(0, 0);
   if (!(d0 > T(0)) || !std::isfinite(d0)) return false;
-  const T i00 = T(1) / std::sqrt(d0);
-  const T l10 = S(1, 0) * i00, l20 = S(2, 0) * i00;
-  const T d1 = S(1, 1) - l10 * l10;
+  const T e0 = T(1) / d0;
+  const T u10 = S(1, 0) * e0;
+  const T d1 = S(1, 1) - u10 * S(1, 0);
   if (!(d1 > T(0)) || !std::isfinite(d1)) return false;
-  const T i11 = T(1) / std::sqrt(d1);
-  const T l21 = (S(2, 1) - l20 * l10) * i11;
-  const T d2 = S(2, 2) - l20 * l20 - l21 * l21;
+  const T e1 = T(1) / d1;
+  const T g = S(2, 1) - u10 * S(2, 0);  // d1 u21
+  const T d2 = S(2, 2) - S(2, 0) * S(2, 0) * e0 - g * g * e1;
   if (!(d2 > T(0)) || !std::isfinite(d2)) return false;
-  *L = Chol3<T>{i00, l10, i11, l20, l21, T(1) / std::sqrt(d2)};
+  const T i00 = std::sqrt(e0), i11 = std::sqrt(e1);
+  *L = Chol3<T>{i00, S(1, 0) * i00, i11, S(2, 0) * i00, g * i11, std::sqrt(T(1) / d2)};
   return true;
 }
 
