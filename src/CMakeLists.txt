@@ -30,3 +30,8 @@ if(ORIENT_SANITIZE OR ORIENT_FUZZ)
   target_link_libraries(orient PUBLIC $<BUILD_INTERFACE:orient_warnings>)
 endif()
 target_compile_features(orient PUBLIC cxx_std_20)
+# The filters' per-sample code never reads errno after a math function: without -fno-math-errno,
+# g++ keeps some std::sqrt as calls into libm (to set errno for a negative argument) instead of
+# one sqrtsd, on the chain of dependent operations from one sample to the next. The IEEE results
+# are the same.
+set_source_files_properties(ekf21.cpp madgwick.cpp mahony.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
