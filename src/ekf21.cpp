@@ -35,17 +35,30 @@ void gaussMarkov(T lambda, T rw2, T dt, T* phi, T* q) {
 
 // R̃ᵀ [r×], the Jacobian ∂(R̃ᵀ r)/∂η (jacobianRefEta), in closed form from the rows of R̃:
 // with [r×] = [[0, −z, y], [z, 0, −x], [−y, x, 0]], column k is R̃ᵀ times column k of [r×].
-// Only the columns in `cols` (bit k: column k) are computed; the others are set to zero.
 template <typename T>
-inline Mat3<T> refJacobian(const Mat3<T>& R, const Vec3<T>& r, unsigned cols = 0b111u) {
+inline Mat3<T> refJacobian(const Mat3<T>& R, const Vec3<T>& r) {
   const T x = r(0), y = r(1), z = r(2);
-  Mat3<T> H = Mat3<T>::Zero();
+  Mat3<T> H;
   for (int i = 0; i < 3; ++i) {
-    if (cols & 1u) H(i, 0) = z * R(1, i) - y * R(2, i);
-    if (cols & 2u) H(i, 1) = x * R(2, i) - z * R(0, i);
-    if (cols & 4u) H(i, 2) = y * R(0, i) - x * R(1, i);
+    H(i, 0) = z * R(1, i) - y * R(2, i);
+    H(i, 1) = x * R(2, i) - z * R(0, i);
+    H(i, 2) = y * R(0, i) - x * R(1, i);
   }
   return H;
+}
+
+// Column k of R̃ᵀ [r×] (the η column k of H for a reference vector r) as a gain term, without
+// forming the matrix: the same entries as refJacobian (which the numerical Jacobian tests check).
+template <typename T>
+detail::GainTerm<T> refJacobianTerm(const Mat3<T>& R, const Vec3<T>& r, int k) {
+  const T x = r(0), y = r(1), z = r(2);
+  detail::GainTerm<T> t{k, {}};
+  for (int i = 0; i < 3; ++i) {
+    t.h[i] = k == 0   ? z * R(1, i) - y * R(2, i)
+             : k == 1 ? x * R(2, i) - z * R(0, i)
+                      : y * R(0, i) - x * R(1, i);
+  }
+  return t;
 }
 
 // |α − β| > tol for two dip angles α, β ∈ [−π/2, π/2] given by their sines, without asin:
@@ -430,25 +443,15 @@ const char* simdPathName(SimdPath path) { return path == SimdPath::kAvx2Fma ? "a
 // checks the two to 1e-9). With S₂ = L Lᵀ (Cholesky) and W = C L⁻ᵀ (14×3): P ← P − W Wᵀ; z = L⁻¹ ε
 // gives d² = zᵀ z and δx = K ε = W z. C and S use only the non-zero blocks and columns of H.
 template <typename T>
-T Ekf21<T>::measurementUpdate(const Vec3T& eps, const Mat3<T>* H_eta, unsigned eta_cols, int b,
-                              const Eigen::Matrix<T, 3, 2>* H_ref, T r_var, bool* inflated) {
+T Ekf21<T>::measurementUpdate(const Vec3T& eps, const detail::GainTerm<T>* terms, int n, int b, T r_var,
+                              bool* inflated) {
   using MatNx3 = Eigen::Matrix<T, 14, 3>;
   MatP& P = s_.P;
   const int bo = 3 * b;
   // C = P Hᵀ and S = H C + R over the non-zero blocks of H, as column axpys down contiguous,
   // fixed-size columns of P (C.col(c) += P.col(k) H(c, k)): Eigen's lazy products over these
-  // transposed operands measured slower (docs/performance.md).
-  // Only the η columns in eta_cols (bit k: column k of H_eta is not zero) enter.
-  if (!H_eta) eta_cols = 0;
-  // The non-zero columns of H besides the bias block: column t.col of P enters with t.h = H(:, col).
-  detail::GainTerm<T> terms[5];
-  int n = 0;
-  for (int k = 0; k < 3; ++k) {
-    if (eta_cols & (1u << k)) terms[n++] = {k, {(*H_eta)(0, k), (*H_eta)(1, k), (*H_eta)(2, k)}};
-  }
-  if (H_ref) {
-    for (int k = 0; k < 2; ++k) terms[n++] = {12 + k, {(*H_ref)(0, k), (*H_ref)(1, k), (*H_ref)(2, k)}};
-  }
+  // transposed operands measured slower (docs/performance.md). Column t.col of P enters with
+  // t.h = H(:, t.col).
   MatNx3 C;
   if (avx2_) {
     detail::gainColumnsAvx2(P.data(), bo, terms, n, C.data());
@@ -677,10 +680,13 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     } else {
       eps = acc - s_.bias_acc - c_.gravity * R.row(2).transpose();
     }
-    // Rᵀ [g_up×]: its third column is zero (g_up × e_z = 0), so only η columns 0, 1 enter.
-    const Mat3<T> H = refJacobian(R, Vec3T(T(0), T(0), c_.gravity), 0b011u);
+    // Rᵀ [g_up×]: its third column is zero (g_up × e_z = 0), so only η columns 0, 1 enter:
+    // column 0 is g R̃ᵀ e_y (row 1 of R̃), column 1 is −g R̃ᵀ e_x (row 0).
+    const T g = c_.gravity;
+    const detail::GainTerm<T> terms[2] = {{0, {g * R(1, 0), g * R(1, 1), g * R(1, 2)}},
+                                          {1, {-g * R(0, 0), -g * R(0, 1), -g * R(0, 2)}}};
     bool inflated = false;
-    s_.nis_acc = measurementUpdate(eps, &H, 0b011u, 2, nullptr, dtc.r_acc, &inflated);
+    s_.nis_acc = measurementUpdate(eps, terms, 2, 2, dtc.r_acc, &inflated);
     if (inflated) flags |= kFlagAccInflated | kFlagAccDisturbed;
     if (tiltReacquire(dt)) flags |= kFlagReinitialised;
   } else {
@@ -730,12 +736,19 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       const Vec3T eps = m - (Rm.transpose() * s_.mag_ref_earth + s_.bias_mag);
       // Heading only: η is in the earth frame, so its z component is the rotation about the
       // vertical; dropping the x, y columns keeps the field from tilting the estimate.
-      const unsigned eta_cols = p_.mag_heading_only ? 0b100u : 0b111u;
-      const Mat3<T> H = refJacobian(Rm, s_.mag_ref_earth, eta_cols);
+      // ∂h/∂(m_N, m_U) = R̃ᵀ [e_north, e_up] (rows 1 and 2 of R̃) on the reference states.
+      detail::GainTerm<T> terms[5];
+      int n = 0;
+      const Vec3T& mr = s_.mag_ref_earth;
+      if (p_.mag_heading_only) {
+        terms[n++] = refJacobianTerm(Rm, mr, 2);
+      } else {
+        for (int k = 0; k < 3; ++k) terms[n++] = refJacobianTerm(Rm, mr, k);
+      }
+      terms[n++] = {12, {Rm(1, 0), Rm(1, 1), Rm(1, 2)}};
+      terms[n++] = {13, {Rm(2, 0), Rm(2, 1), Rm(2, 2)}};
       bool inflated = false;
-      // ∂h/∂(m_N, m_U) = R̃ᵀ [e_north, e_up] (rows 1 and 2 of R̃)
-      const Eigen::Matrix<T, 3, 2> Href = Rm.transpose().template rightCols<2>();
-      s_.nis_mag = measurementUpdate(eps, &H, eta_cols, 3, &Href, dtc.r_mag, &inflated);
+      s_.nis_mag = measurementUpdate(eps, terms, n, 3, dtc.r_mag, &inflated);
       if (inflated) flags |= kFlagMagInflated;
     }
   }
@@ -751,7 +764,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
     }
     if (s_.rest_time >= T(p_.rest_time)) {
       bool inflated = false;
-      measurementUpdate(gyr - s_.bias_gyr, nullptr, 0u, 1, nullptr, dtc.r_rest, &inflated);
+      measurementUpdate(gyr - s_.bias_gyr, nullptr, 0, 1, dtc.r_rest, &inflated);
       flags |= kFlagStill;
     }
   }

@@ -22,6 +22,11 @@
 
 namespace orient {
 
+namespace detail {
+template <typename T>
+struct GainTerm;  // src/ekf21_kernels.hpp
+}  // namespace detail
+
 /// Per-sample diagnostic flags (bit mask), also written as the CLI's `flags` column.
 enum Flag : std::uint32_t {
   kFlagInitialising = 1u << 0,   ///< no stationary initialisation yet (provisional estimate)
@@ -285,12 +290,12 @@ class Ekf21 {
                       T window_time);
   void setMagRef(T norm, T dip_rad);
   Mat3<T> timeUpdate(const Vec3T& gyr, T dt, bool saturated);  ///< returns R of the propagated q
-  /// Generic measurement update with H = [H_eta, 0.., I (at bias block), 0..]; bias_block = 1,2,3
-  /// (x_g, x_a, x_m). Returns the NIS of the first step; sets *inflated when the second step acted.
-  /// H_eta (3×3) and H_ref (3×2, the block on [m_N, m_U]) may be null (zero blocks); only the
-  /// columns of H_eta flagged in eta_cols (bit k = column k) are used, the others are zero.
-  T measurementUpdate(const Vec3T& innovation, const Mat3<T>* H_eta, unsigned eta_cols, int bias_block,
-                      const Eigen::Matrix<T, 3, 2>* H_ref, T r_var, bool* inflated);
+  /// Generic measurement update with H = I on a bias block (bias_block = 1, 2, 3: x_g, x_a, x_m)
+  /// plus the n_terms non-zero columns terms[t].col of H with entries terms[t].h (η columns, and
+  /// m_N, m_U for the magnetometer); all other columns are zero. Returns the NIS of the first step;
+  /// sets *inflated when the second step acted.
+  T measurementUpdate(const Vec3T& innovation, const detail::GainTerm<T>* terms, int n_terms, int bias_block,
+                      T r_var, bool* inflated);
   void applyCorrection(const Eigen::Matrix<T, 14, 1>& dx);
   void accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag, T dt);
   void computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag);
