@@ -135,17 +135,52 @@ ORIENT_AVX2 void correct(T* P, const T* C, const T* L, const T* z, T* dx) {
   }
 }
 
+// Columns i..i+3 of P, rows 0..3, from the transpose of the rows r0..r3 (4×4).
+ORIENT_AVX2 void transposeStore(double* P, __m256d r0, __m256d r1, __m256d r2, __m256d r3, int i) {
+  const __m256d t0 = _mm256_unpacklo_pd(r0, r1), t1 = _mm256_unpackhi_pd(r0, r1);
+  const __m256d t2 = _mm256_unpacklo_pd(r2, r3), t3 = _mm256_unpackhi_pd(r2, r3);
+  _mm256_storeu_pd(P + i * kN, _mm256_permute2f128_pd(t0, t2, 0x20));
+  _mm256_storeu_pd(P + (i + 1) * kN, _mm256_permute2f128_pd(t1, t3, 0x20));
+  _mm256_storeu_pd(P + (i + 2) * kN, _mm256_permute2f128_pd(t0, t2, 0x31));
+  _mm256_storeu_pd(P + (i + 3) * kN, _mm256_permute2f128_pd(t1, t3, 0x31));
+}
+
+// The η rows 3..13 of P from the new η columns m0, m1, m2 (P(c, i) = Mt(i, c) for i ≥ 3), written
+// as rows 0..3 of columns i ≥ 4 with 4×4 transposes of [m0, m1, m2, P(:, 3)] (P(i, 3) = P(3, i),
+// P symmetric) — one store per column instead of three scalar copies; column 3 (whose row 3 is
+// the diagonal) entry by entry. The float columns are copied entry by entry.
+ORIENT_AVX2 void mirrorEtaRows(double* P, const double (*Mt)[16], const Col<double>* m,
+                               const Col<double>& g0) {
+  for (int c = 0; c < 3; ++c) P[3 * kN + c] = Mt[c][3];
+  transposeStore(P, m[0].b, m[1].b, m[2].b, g0.b, 4);
+  transposeStore(P, m[0].c, m[1].c, m[2].c, g0.c, 8);
+  const __m128d u0 = _mm_unpacklo_pd(m[0].d, m[1].d), u1 = _mm_unpackhi_pd(m[0].d, m[1].d);
+  const __m128d v0 = _mm_unpacklo_pd(m[2].d, g0.d), v1 = _mm_unpackhi_pd(m[2].d, g0.d);
+  _mm256_storeu_pd(P + 12 * kN, _mm256_insertf128_pd(_mm256_castpd128_pd256(u0), v0, 1));
+  _mm256_storeu_pd(P + 13 * kN, _mm256_insertf128_pd(_mm256_castpd128_pd256(u1), v1, 1));
+}
+
+ORIENT_AVX2 void mirrorEtaRows(float* P, const float (*Mt)[16], const Col<float>*, const Col<float>&) {
+  for (int c = 0; c < 3; ++c) {
+    for (int i = 3; i < kN; ++i) P[i * kN + c] = Mt[c][i];
+  }
+}
+
 template <typename T>
 ORIENT_AVX2 void timeCovariance(T* P, const T* A, const T* q) {
   alignas(32) T Mt[3][16];
   const Col<T> g0 = Col<T>::load(P + 3 * kN), g1 = Col<T>::load(P + 4 * kN), g2 = Col<T>::load(P + 5 * kN);
+  Col<T> m[3];
   for (int c = 0; c < 3; ++c) {
-    Col<T> m = Col<T>::load(P + c * kN);
-    m.fmadd(g0, A[c]);  // A(c, 0), column-major
-    m.fmadd(g1, A[c + 3]);
-    m.fmadd(g2, A[c + 6]);
-    m.store(Mt[c]);
+    m[c] = Col<T>::load(P + c * kN);
+    m[c].fmadd(g0, A[c]);  // A(c, 0), column-major
+    m[c].fmadd(g1, A[c + 3]);
+    m[c].fmadd(g2, A[c + 6]);
+    m[c].store(Mt[c]);
   }
+  // rows 3..13 of the η columns are Mt (rows 0..2 are set below), and their mirror in the η rows
+  for (int c = 0; c < 3; ++c) m[c].store(P + c * kN);
+  mirrorEtaRows(P, Mt, m, g0);
   // E = Mt(0..2, :) + A Mt(3..5, :), symmetrised into the η,η block
   T E[3][3];
   for (int c = 0; c < 3; ++c) {
@@ -155,13 +190,6 @@ ORIENT_AVX2 void timeCovariance(T* P, const T* A, const T* q) {
   }
   for (int c = 0; c < 3; ++c) {
     for (int i = 0; i < 3; ++i) P[c * kN + i] = T(0.5) * (E[c][i] + E[i][c]);
-  }
-  // rows 3..13 of the η columns, and their mirror in the η rows
-  for (int c = 0; c < 3; ++c) {
-    for (int i = 3; i < kN; ++i) {
-      P[c * kN + i] = Mt[c][i];
-      P[i * kN + c] = Mt[c][i];
-    }
   }
   for (int i = 0; i < 3; ++i) P[i * (kN + 1)] += q[0];
   for (int i = 3; i < 12; ++i) P[i * (kN + 1)] += q[1 + (i - 3) / 3];
