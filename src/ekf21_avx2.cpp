@@ -160,9 +160,26 @@ ORIENT_AVX2 void mirrorEtaRows(double* P, const double (*Mt)[16], const Col<doub
   _mm256_storeu_pd(P + 13 * kN, _mm256_insertf128_pd(_mm256_castpd128_pd256(u1), v1, 1));
 }
 
-ORIENT_AVX2 void mirrorEtaRows(float* P, const float (*Mt)[16], const Col<float>*, const Col<float>&) {
-  for (int c = 0; c < 3; ++c) {
-    for (int i = 3; i < kN; ++i) P[i * kN + c] = Mt[c][i];
+ORIENT_AVX2 void mirrorEtaRows(float* P, const float (*Mt)[16], const Col<float>* m, const Col<float>& g0) {
+  for (int c = 0; c < 3; ++c) P[3 * kN + c] = Mt[c][3];
+  // rows 4..7 (upper half of a), 8..11 (b), 12, 13 (low half of c) of [m0, m1, m2, P(:, 3)]
+  __m128 r[3][4];
+  for (int k = 0; k < 4; ++k) {
+    const Col<float>& v = k < 3 ? m[k] : g0;
+    r[0][k] = _mm256_extractf128_ps(v.a, 1);
+    r[1][k] = v.b;
+    r[2][k] = v.c;
+  }
+  for (int blk = 0; blk < 3; ++blk) {
+    __m128 r0 = r[blk][0], r1 = r[blk][1], r2 = r[blk][2], r3 = r[blk][3];
+    _MM_TRANSPOSE4_PS(r0, r1, r2, r3);
+    const int i = 4 + 4 * blk;
+    _mm_storeu_ps(P + i * kN, r0);
+    _mm_storeu_ps(P + (i + 1) * kN, r1);
+    if (blk < 2) {
+      _mm_storeu_ps(P + (i + 2) * kN, r2);
+      _mm_storeu_ps(P + (i + 3) * kN, r3);
+    }
   }
 }
 
