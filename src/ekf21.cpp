@@ -33,22 +33,10 @@ void gaussMarkov(T lambda, T rw2, T dt, T* phi, T* q) {
   }
 }
 
-// R̃ᵀ [r×], the Jacobian ∂(R̃ᵀ r)/∂η (jacobianRefEta), in closed form from the rows of R̃:
-// with [r×] = [[0, −z, y], [z, 0, −x], [−y, x, 0]], column k is R̃ᵀ times column k of [r×].
-template <typename T>
-inline Mat3<T> refJacobian(const Mat3<T>& R, const Vec3<T>& r) {
-  const T x = r(0), y = r(1), z = r(2);
-  Mat3<T> H;
-  for (int i = 0; i < 3; ++i) {
-    H(i, 0) = z * R(1, i) - y * R(2, i);
-    H(i, 1) = x * R(2, i) - z * R(0, i);
-    H(i, 2) = y * R(0, i) - x * R(1, i);
-  }
-  return H;
-}
-
-// Column k of R̃ᵀ [r×] (the η column k of H for a reference vector r) as a gain term, without
-// forming the matrix: the same entries as refJacobian (which the numerical Jacobian tests check).
+// Column k of R̃ᵀ [r×], the Jacobian ∂(R̃ᵀ r)/∂η (the η column k of H for a reference vector r),
+// as a gain term, in closed form from the rows of R̃: with [r×] = [[0, −z, y], [z, 0, −x],
+// [−y, x, 0]], column k is R̃ᵀ times column k of [r×]. refJacobian (behind jacobianRefEta, which
+// the numerical Jacobian tests check) assembles the matrix from the same columns.
 template <typename T>
 detail::GainTerm<T> refJacobianTerm(const Mat3<T>& R, const Vec3<T>& r, int k) {
   const T x = r(0), y = r(1), z = r(2);
@@ -59,6 +47,16 @@ detail::GainTerm<T> refJacobianTerm(const Mat3<T>& R, const Vec3<T>& r, int k) {
                       : y * R(0, i) - x * R(1, i);
   }
   return t;
+}
+
+template <typename T>
+Mat3<T> refJacobian(const Mat3<T>& R, const Vec3<T>& r) {
+  Mat3<T> H;
+  for (int k = 0; k < 3; ++k) {
+    const detail::GainTerm<T> t = refJacobianTerm(R, r, k);
+    H.col(k) = Vec3<T>(t.h[0], t.h[1], t.h[2]);
+  }
+  return H;
 }
 
 // |α − β| > tol for two dip angles α, β ∈ [−π/2, π/2] given by their sines, without asin:
@@ -681,7 +679,9 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* ma
       eps = acc - s_.bias_acc - c_.gravity * R.row(2).transpose();
     }
     // Rᵀ [g_up×]: its third column is zero (g_up × e_z = 0), so only η columns 0, 1 enter:
-    // column 0 is g R̃ᵀ e_y (row 1 of R̃), column 1 is −g R̃ᵀ e_x (row 0).
+    // column 0 is g R̃ᵀ e_y (row 1 of R̃), column 1 is −g R̃ᵀ e_x (row 0) — refJacobianTerm with
+    // r = (0, 0, g), the products with the zero components left out (measured: +24 instructions
+    // per sample in double, +57 in float, for multiplying by them).
     const T g = c_.gravity;
     const detail::GainTerm<T> terms[2] = {{0, {g * R(1, 0), g * R(1, 1), g * R(1, 2)}},
                                           {1, {-g * R(0, 0), -g * R(0, 1), -g * R(0, 2)}}};

@@ -148,7 +148,7 @@ ORIENT_AVX2 void transposeStore(double* P, __m256d r0, __m256d r1, __m256d r2, _
 // The η rows 3..13 of P from the new η columns m0, m1, m2 (P(c, i) = Mt(i, c) for i ≥ 3), written
 // as rows 0..3 of columns i ≥ 4 with 4×4 transposes of [m0, m1, m2, P(:, 3)] (P(i, 3) = P(3, i),
 // P symmetric) — one store per column instead of three scalar copies; column 3 (whose row 3 is
-// the diagonal) entry by entry. The float columns are copied entry by entry.
+// the diagonal) entry by entry. The float version below does the same in 128-bit blocks.
 ORIENT_AVX2 void mirrorEtaRows(double* P, const double (*Mt)[16], const Col<double>* m,
                                const Col<double>& g0) {
   for (int c = 0; c < 3; ++c) P[3 * kN + c] = Mt[c][3];

@@ -139,12 +139,11 @@ struct Ekf21State {
   long win_n = 0, win_mag_n = 0;
   T ref_norm_sum = T(0), ref_dip_sum = T(0);  ///< running sums for m_n when starting in motion
   long ref_n = 0;
-  T mag_bad_time = T(0);    ///< s the field has been off its reference without interruption
-  T lp_mag_norm = T(0);     ///< low-passed |m - x_m| (1 s), for re-acceptance
-  T lp_mag_dip_sin = T(0);  ///< low-passed sin(dip) (1 s), for re-acceptance
-  T mag_ok_time = T(1e9);
-  T heading_off_time = T(0);  ///< s the heading has been far off the field's (re-acquisition)  ///< s since
-                              ///< the field was last off its reference
+  T mag_bad_time = T(0);      ///< s the field has been off its reference without interruption
+  T lp_mag_norm = T(0);       ///< low-passed |m - x_m| (1 s), for re-acceptance
+  T lp_mag_dip_sin = T(0);    ///< low-passed sin(dip) (1 s), for re-acceptance
+  T mag_ok_time = T(1e9);     ///< s since the field was last off its reference
+  T heading_off_time = T(0);  ///< s the heading has been far off the field's (re-acquisition)
   // rest detection
   T rest_time = T(0);
   Vec3<T> rest_acc_ref = Vec3<T>::Zero();
