@@ -2,9 +2,11 @@
 // formulation as implemented (and where it deviates from the paper, and why) is docs/ekf21.md.
 #include "orient/ekf21.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <numbers>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -132,6 +134,7 @@ void Ekf21<T>::setup() {
   c_.rest_n2 = c_.gyr_n2;
   c_.cos_heading_reset = std::cos(deg2rad(T(std::clamp(p_.heading_reset_deg, 0.0, 180.0))));
   c_.cos_tilt_reset = std::cos(deg2rad(T(std::clamp(p_.tilt_reset_deg, 0.0, 180.0))));
+  c_.init_bias_bound = T(std::sqrt(kChi2Quantile99Dof3) * p_.gyr_bias_sigma0);
   dtc_ = DtCoeffs{};  // the parameters behind them may have changed
 }
 
@@ -141,7 +144,8 @@ const typename Ekf21<T>::DtCoeffs& Ekf21<T>::dtCoeffs(T dt) {
     dtc_.dt = dt;
     dtc_.k_rest = dt / (T(p_.rest_filter_tau) + dt);
     dtc_.k_acc_lp = dt / (T(p_.acc_lowpass_tau) + dt);
-    dtc_.k_mag_lp = dt / (T(1) + dt);  // the 1 s low-pass of the field for re-acceptance
+    dtc_.k_mag_lp = dt / (T(kMagLowpassTau) + dt);
+    dtc_.lp_var_factor = dtc_.k_rest / (T(2) - dtc_.k_rest);
     dtc_.r_acc = c_.acc_n2 / dt;
     dtc_.r_mag = c_.mag_n2 / dt;
     dtc_.r_rest = c_.rest_n2 / dt;
@@ -171,9 +175,9 @@ void Ekf21<T>::setInitialOrientation(const QuatT& q, T sigma_rad) {
 // for a positive dip).
 template <typename T>
 void Ekf21<T>::setMagRef(T norm, T dip) {
-  if (s_.lp_mag_norm == T(0)) {
-    s_.lp_mag_norm = norm;
-    s_.lp_mag_dip_sin = std::sin(dip);
+  if (s_.mag_gate.lp_norm == T(0)) {
+    s_.mag_gate.lp_norm = norm;
+    s_.mag_gate.lp_dip_sin = std::sin(dip);
   }
   s_.mag_ref_earth = Vec3T(T(0), norm * std::cos(dip), -norm * std::sin(dip));
 }
@@ -442,7 +446,7 @@ const char* simdPathName(SimdPath path) { return path == SimdPath::kAvx2Fma ? "a
 // gives d² = zᵀ z and δx = K ε = W z. C and S use only the non-zero blocks and columns of H.
 template <typename T>
 T Ekf21<T>::measurementUpdate(const Vec3T& eps, const detail::GainTerm<T>* terms, int n, int b, T r_var,
-                              bool* inflated) {
+                              bool* inflated, std::uint32_t* flags) {
   using MatNx3 = Eigen::Matrix<T, 14, 3>;
   MatP& P = s_.P;
   const int bo = 3 * b;
@@ -468,8 +472,9 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const detail::GainTerm<T>* terms
   *inflated = false;
   Chol3<T> L;
   if (!cholesky3(S, &L)) {
-    // Degenerate (cannot happen for a valid P and r_var > 0): report the NIS, skip the update.
-    return eps.dot(S.inverse() * eps);
+    // Not positive definite (cannot happen for a valid P and r_var > 0): skip the update, flag it.
+    *flags |= kFlagUpdateSkipped;
+    return std::numeric_limits<T>::quiet_NaN();
   }
   Vec3T z = solveLower(L, eps);  // d² = |L⁻¹ ε|²
   const T nis = z.squaredNorm();
@@ -477,7 +482,10 @@ T Ekf21<T>::measurementUpdate(const Vec3T& eps, const detail::GainTerm<T>* terms
     const T lambda = nis / c_.gate;
     Mat3<T> S2 = S;  // S₂ = H P Hᵀ + λ R
     for (int k = 0; k < 3; ++k) S2(k, k) += (lambda - T(1)) * r_var;
-    if (!cholesky3(S2, &L)) return nis;
+    if (!cholesky3(S2, &L)) {
+      *flags |= kFlagUpdateSkipped;
+      return nis;
+    }
     z = solveLower(L, eps);
     *inflated = true;
   }
@@ -529,272 +537,433 @@ Mat3<T> Ekf21<T>::jacobianRefEta(const QuatT& q, const Vec3T& r) {
 }
 
 template <typename T>
-void Ekf21<T>::accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag, T dt) {
-  s_.init_time += dt;
+void Ekf21<T>::accumulateInit(const SampleIn& in) {
+  const Vec3T& gyr = in.gyr;
+  const Vec3T& acc = in.acc;
+  const Vec3T& mag = in.mag;
+  const bool has_mag = in.mag_present;
+  const T dt = in.dt;
+  Ekf21InitWindow<T>& w = s_.init;
+  w.time += dt;
   const T an = acc.norm();
   // Running estimate of |m_n| and δ while no still window has fixed them.
-  if (has_mag && an > T(0) && mag.norm() > T(0)) {
-    s_.ref_norm_sum += mag.norm();
-    s_.ref_dip_sum += std::asin(std::clamp(-acc.dot(mag) / (an * mag.norm()), T(-1), T(1)));
-    s_.ref_n += 1;
-    if (!s_.mag_ref_fixed) setMagRef(s_.ref_norm_sum / T(s_.ref_n), s_.ref_dip_sum / T(s_.ref_n));
+  if (has_mag && in.acc_present && an > T(0)) {
+    w.ref_norm_sum += mag.norm();
+    w.ref_dip_sum += std::asin(std::clamp(-acc.dot(mag) / (an * mag.norm()), T(-1), T(1)));
+    w.ref_n += 1;
+    if (!s_.mag_ref_fixed) setMagRef(w.ref_norm_sum / T(w.ref_n), w.ref_dip_sum / T(w.ref_n));
   }
-  // Still-window search (§3.8): the rate stays near the window's mean and the specific force near
-  // its first value, with |f| near g.
-  // The tests use the low-passed samples (rest_filter_tau), so that sensor noise does not break them.
-  const Vec3T& lg = s_.lp_gyr;
-  const Vec3T& la = s_.lp_acc;
-  bool still = std::abs(la.norm() - c_.gravity) < T(2) * c_.rest_acc && lg.norm() < T(0.2);
-  if (still && s_.win_n > 0) {
-    const Vec3T gmean = s_.win_gyr / T(s_.win_n);
-    still = (lg - gmean).norm() < c_.rest_gyr && (la - s_.win_acc_first).norm() < c_.rest_acc;
+  // Still-window search (§3.8), on the low-passed samples (rest_filter_tau) so that sensor noise
+  // does not break the tests: the specific force stays near its first value with |f| near g, the
+  // rate near the window's mean, the field (9D) near its first value to the specific force's
+  // relative tolerance (a constant rotation turns the field, a bias does not), and the mean rate
+  // must be plausible as a bias: inside the √χ²₃(99 %) ellipsoid of gyr_bias_sigma0.
+  const Vec3T& lg = s_.rest.lp_gyr;
+  const Vec3T& la = s_.rest.lp_acc;
+  const T rel_tol = c_.rest_acc / c_.gravity;
+  bool still = in.acc_present && std::abs(la.norm() - c_.gravity) < T(2) * c_.rest_acc &&
+               lg.norm() < c_.init_bias_bound;
+  if (still && w.n > 0) {
+    const Vec3T gmean = w.gyr / T(w.n);
+    still = (lg - gmean).norm() < c_.rest_gyr && (la - w.acc_first).norm() < c_.rest_acc &&
+            gmean.norm() < c_.init_bias_bound;
+    if (still && has_mag && w.mag_n > 0) {
+      still = (s_.rest.lp_mag - w.mag_first).norm() < rel_tol * w.mag_first.norm();
+    }
   }
   if (!still) {
-    s_.win_n = 0;
-    s_.win_mag_n = 0;
-    s_.win_time = T(0);
-    s_.win_gyr.setZero();
-    s_.win_acc.setZero();
-    s_.win_mag.setZero();
+    const T keep_time = w.time;
+    const T ref_norm_sum = w.ref_norm_sum, ref_dip_sum = w.ref_dip_sum;
+    const long ref_n = w.ref_n;
+    w = Ekf21InitWindow<T>();
+    w.time = keep_time;
+    w.ref_norm_sum = ref_norm_sum;
+    w.ref_dip_sum = ref_dip_sum;
+    w.ref_n = ref_n;
   } else {
-    if (s_.win_n == 0) s_.win_acc_first = la;
-    s_.win_gyr += gyr;
-    s_.win_acc += acc;
+    if (w.n == 0) w.acc_first = la;
+    if (has_mag && w.mag_n == 0) w.mag_first = s_.rest.lp_mag;
+    w.gyr += gyr;
+    w.gyr_sq += gyr.cwiseProduct(gyr);
+    w.acc += acc;
     if (has_mag) {
-      s_.win_mag += mag;
-      s_.win_mag_n += 1;
+      w.mag += mag;
+      w.mag_sq += mag.cwiseProduct(mag);
+      w.mag_n += 1;
     }
-    s_.win_n += 1;
-    s_.win_time += dt;
-    if (s_.win_time >= T(p_.init_window)) {
-      const T n = T(s_.win_n);
-      const bool wm = s_.win_mag_n == s_.win_n;
-      initialiseFrom(s_.win_acc / n, wm ? Vec3T(s_.win_mag / n) : Vec3T::Zero(), wm, true, s_.win_gyr / n,
-                     s_.win_time);
+    w.n += 1;
+    w.win_time += dt;
+    if (w.win_time >= T(p_.init_window)) {
+      const T n = T(w.n);
+      const bool wm = w.mag_n > 0;  // a slower magnetometer is present on part of the samples
+      const Vec3T gmean = w.gyr / n;
+      const Vec3T mmean = wm ? Vec3T(w.mag / T(w.mag_n)) : Vec3T::Zero();
+      initialiseFrom(w.acc / n, mmean, wm, true, gmean, w.win_time);
+      // The sensor's own noise, from the still window: per-sample variance averaged over the axes
+      // (the rest detector's thresholds follow from it).
+      if (w.n > 1) {
+        s_.rest.gyr_var = std::max(T(0), (w.gyr_sq / n - gmean.cwiseProduct(gmean)).sum() / T(3));
+        s_.rest.bias_var0 = s_.rest.gyr_var / n;
+        s_.rest.since_init = T(0);
+        if (w.mag_n > 1) {
+          s_.rest.mag_var = std::max(T(0), (w.mag_sq / T(w.mag_n) - mmean.cwiseProduct(mmean)).sum() / T(3));
+        }
+      }
       s_.mag_ref_fixed = s_.mag_ref_fixed || wm;
       s_.init_done = true;
       return;
     }
   }
-  if (s_.init_time >= T(p_.init_max_wait)) {
+  if (w.time >= T(p_.init_max_wait)) {
     s_.init_done = true;
-    s_.mag_ref_fixed = s_.mag_ref_fixed || s_.ref_n > 0;
+    s_.mag_ref_fixed = s_.mag_ref_fixed || w.ref_n > 0;
   }
 }
 
 template <typename T>
-void Ekf21<T>::computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag) {
-  s_.rate_body = gyr - s_.bias_gyr;  // eq. (21)
+void Ekf21<T>::computeOutputs(const SampleIn& in) {
+  s_.rate_body = in.gyr - s_.bias_gyr;  // eq. (21)
   // eq. (23): a = f − x_a − Rᵀ (0, 0, g); Rᵀ e_z is the third row of R, taken from q directly.
   const QuatT& q = s_.q_earth_body;
   const Vec3T up_body(T(2) * (q.x() * q.z() - q.w() * q.y()), T(2) * (q.y() * q.z() + q.w() * q.x()),
                       T(1) - T(2) * (q.x() * q.x() + q.y() * q.y()));
-  s_.lin_acc_body = acc - s_.bias_acc - c_.gravity * up_body;
-  if (has_mag) {
-    s_.field_body = (mag - s_.bias_mag) * c_.inv_gamma_scale;  // eq. (25)
+  if (in.acc_present) {
+    s_.lin_acc_body = in.acc - s_.bias_acc - c_.gravity * up_body;
+  } else {
+    s_.lin_acc_body.setConstant(std::numeric_limits<T>::quiet_NaN());
+  }
+  if (in.mag_present) {
+    s_.field_body = (in.mag - s_.bias_mag) * c_.inv_gamma_scale;  // eq. (25)
   } else {
     s_.field_body.setConstant(std::numeric_limits<T>::quiet_NaN());
+  }
+}
+
+// Stage 1: what of this sample can be used. The time update needs a finite gyroscope reading and a
+// finite dt (> 0 once initialised); without them the sample is rejected whole, the state is not
+// touched, and its dt is carried forward so that the next sample integrates the whole interval. A
+// non-finite (or all-zero) accelerometer or magnetometer reading only skips that sensor's
+// correction.
+template <typename T>
+bool Ekf21<T>::admit(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt, SampleIn* in,
+                     std::uint32_t* flags) {
+  const bool dt_ok = std::isfinite(dt) && (dt > T(0) || !s_.initialised);
+  if (!allFinite(gyr) || !dt_ok) {
+    if (s_.initialised && std::isfinite(dt) && dt > T(0)) s_.pending_dt += dt;
+    *flags |= kFlagRejected | (mag == nullptr ? std::uint32_t(kFlagNoMag) : 0u) |
+              (s_.init_done ? 0u : std::uint32_t(kFlagInitialising));
+    return false;
+  }
+  in->gyr = gyr;
+  in->dt = dt + s_.pending_dt;
+  s_.pending_dt = T(0);
+  in->acc_present = allFinite(acc) && acc.squaredNorm() > T(0);
+  in->acc = in->acc_present ? acc : Vec3T::Zero();
+  in->mag = mag != nullptr && allFinite(*mag) ? *mag : Vec3T::Zero();
+  const T mn2 = in->mag.squaredNorm();
+  in->mag_present = mn2 > T(0) && mn2 < T(kMaxFieldNorm * kMaxFieldNorm);
+  if (!in->mag_present) *flags |= kFlagNoMag;
+  if (!in->acc_present) *flags |= kFlagAccSkipped;
+  // Each sensor's own interval: the time since its last present sample (a magnetometer at a tenth
+  // of the gyroscope's rate has ten times the gyroscope's dt, and its per-sample noise variance
+  // N²/dt accordingly).
+  // The noise variance uses the sensor's running-mean period once the elapsed time is a gap (a
+  // sample after a dropout is one sample, not the average of the dropout).
+  s_.acc_dt += in->dt;
+  s_.mag_dt += in->dt;
+  in->dt_acc = sensorInterval(s_.acc_dt, &s_.acc_period, in->acc_present);
+  in->dt_mag = sensorInterval(s_.mag_dt, &s_.mag_period, in->mag_present);
+  if (in->acc_present) s_.acc_dt = T(0);
+  if (in->mag_present) s_.mag_dt = T(0);
+  return true;
+}
+
+// The interval a present sample of a sensor stands for: the time since its previous one, or its
+// running-mean period when that time is a gap (gap_periods of the period). Updates the mean.
+template <typename T>
+T Ekf21<T>::sensorInterval(T elapsed, T* period, bool present) const {
+  if (!present || !(elapsed > T(0))) return elapsed;
+  if (*period > T(0) && elapsed > T(p_.gap_periods) * *period) return *period;
+  *period = *period > T(0) ? *period + T(kDtMeanGain) * (elapsed - *period) : elapsed;
+  return elapsed;
+}
+
+// Stage 2: gaps. dt far above the running mean period (gap_periods of it) is propagated with the
+// real dt and flagged. Beyond max_dt the rotation during the gap is not measured: it is integrated
+// with the mean of the rates on either side, the orientation's covariance grows by
+// (gap_rate_sigma · dt)² (capped at the variance of a uniform angle), the biases, x_m and the
+// earth field are kept, and the low-passes and timers whose history is stale start over.
+template <typename T>
+void Ekf21<T>::handleGap(SampleIn* in, std::uint32_t* flags) {
+  const T dt = in->dt;
+  Ekf21RestDetector<T>& r = s_.rest;
+  if (r.dt_mean > T(0) && dt > T(p_.gap_periods) * r.dt_mean) {
+    *flags |= kFlagGap;
+  } else {
+    r.dt_mean = r.dt_mean > T(0) ? r.dt_mean + T(kDtMeanGain) * (dt - r.dt_mean) : dt;
+  }
+  if (!(dt > T(p_.max_dt))) return;
+  *flags |= kFlagGap;
+  in->long_gap = true;
+  if (allFinite(s_.last_gyr)) in->gyr_integrated = T(0.5) * (in->gyr + s_.last_gyr);
+  const T unknown = T(p_.gap_rate_sigma) * dt;
+  const T cap = T(std::numbers::pi * std::numbers::pi / 3.0);
+  for (int i = 0; i < 3; ++i) s_.P(i, i) = std::min(cap, s_.P(i, i) + unknown * unknown);
+  r.lp_started = false;
+  r.time = T(0);
+  s_.lp_acc_earth.setZero();
+  s_.mag_gate.heading_off_time = T(0);
+  s_.tilt_off_time = T(0);
+}
+
+// Stage 3: the first usable sample gives a provisional estimate (the still-window search of
+// accumulateInit refines it). A specific force far from g (beyond kInitAccMinG–kInitAccMaxG) gives
+// no gravity direction: the filter waits for another sample unless the orientation was given.
+template <typename T>
+bool Ekf21<T>::initialiseFirst(const SampleIn& in, std::uint32_t* flags) {
+  const T an = in.acc.norm();
+  const bool acc_gravity =
+      in.acc_present && an > T(kInitAccMinG) * c_.gravity && an < T(kInitAccMaxG) * c_.gravity;
+  if (!acc_gravity && !s_.q0_given) {
+    *flags |= kFlagAccSkipped | kFlagInitialising;
+    return false;
+  }
+  initialiseFrom(acc_gravity ? in.acc : Vec3T(T(0), T(0), c_.gravity), in.mag, in.mag_present, false,
+                 Vec3T::Zero(), T(0));
+  s_.rest.dt_mean = T(0);
+  computeOutputs(in);
+  s_.last_gyr = in.gyr;
+  *flags |= kFlagInitialising;
+  return true;
+}
+
+// Low-pass of the raw samples for the still tests (initial window, rest detection).
+template <typename T>
+void Ekf21<T>::lowpassStillTests(const SampleIn& in, T k) {
+  Ekf21RestDetector<T>& r = s_.rest;
+  if (!r.lp_started) {
+    r.lp_gyr = in.gyr;
+    r.lp_acc = in.acc;
+    r.lp_mag = in.mag;
+    r.lp_started = true;
+    return;
+  }
+  r.lp_gyr += k * (in.gyr - r.lp_gyr);
+  if (in.acc_present) r.lp_acc += k * (in.acc - r.lp_acc);
+  if (in.mag_present) r.lp_mag += r.lp_mag.squaredNorm() > T(0) ? Vec3T(k * (in.mag - r.lp_mag)) : in.mag;
+}
+
+// Stage 5: accelerometer, y_a = Rᵀ(−g_n) + x_a + v_a, eq. (5), with the linear acceleration as
+// noise. Every present sample enters the earth-frame low-pass, however large: over a motion whose
+// velocity returns, the earth-frame specific force averages to gravity only if no sample is left out
+// (leaving out the large ones biases the average towards the direction of the small ones). A single
+// sample's weight in the update is bounded by the second step (an inconsistent innovation inflates
+// its covariance).
+template <typename T>
+void Ekf21<T>::correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& dtc, std::uint32_t* flags) {
+  if (!in.acc_present) return;
+  // ε = y − (Rᵀ g_up + x_a), g_up = (0, 0, g); Rᵀ e_z is the third row of R.
+  Vec3T eps;
+  if (p_.acc_lowpass_tau > 0) {
+    // Addition beyond the paper: the specific force low-passed in the earth frame
+    // (acc_lowpass_tau); y = Rᵀ f_lp + x_a, so ε = Rᵀ (f_lp − g_up).
+    const Vec3T f_earth = R * (in.acc - s_.bias_acc);
+    if (s_.lp_acc_earth.squaredNorm() == T(0)) s_.lp_acc_earth = f_earth;
+    const T k_lp = in.dt_acc == in.dt ? dtc.k_acc_lp : in.dt_acc / (T(p_.acc_lowpass_tau) + in.dt_acc);
+    s_.lp_acc_earth += k_lp * (f_earth - s_.lp_acc_earth);
+    eps = R.transpose() * Vec3T(s_.lp_acc_earth(0), s_.lp_acc_earth(1), s_.lp_acc_earth(2) - c_.gravity);
+  } else {
+    eps = in.acc - s_.bias_acc - c_.gravity * R.row(2).transpose();
+  }
+  // Rᵀ [g_up×]: its third column is zero (g_up × e_z = 0), so only η columns 0, 1 enter:
+  // column 0 is g R̃ᵀ e_y (row 1 of R̃), column 1 is −g R̃ᵀ e_x (row 0) — refJacobianTerm with
+  // r = (0, 0, g) without the products with its zero components.
+  const T g = c_.gravity;
+  const detail::GainTerm<T> terms[2] = {{0, {g * R(1, 0), g * R(1, 1), g * R(1, 2)}},
+                                        {1, {-g * R(0, 0), -g * R(0, 1), -g * R(0, 2)}}};
+  bool inflated = false;
+  const T r_acc = in.dt_acc == in.dt ? dtc.r_acc : c_.acc_n2 / in.dt_acc;
+  s_.nis_acc = measurementUpdate(eps, terms, 2, 2, r_acc, &inflated, flags);
+  if (inflated) *flags |= kFlagAccInflated | kFlagAccDisturbed;
+  if (tiltReacquire(in.dt_acc)) *flags |= kFlagReinitialised;
+}
+
+// Stage 6: magnetometer, y_m = Rᵀ m_n + x_m + v_m, eq. (6) (x_m in the sensor frame, see docs). The
+// gate (the field's norm and dip against the reference, tolerances widened by the uncertainty of
+// x_m) decides between: a new reference (off it for mag_accept_time), a disturbance (skip),
+// heading re-acquisition, or the update.
+template <typename T>
+void Ekf21<T>::correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags) {
+  if (!in.mag_present || !(s_.mag_ref_earth.squaredNorm() > T(0))) return;
+  const T dt = in.dt_mag;
+  Ekf21MagGate<T>& gate = s_.mag_gate;
+  const Mat3<T> Rm = s_.q_earth_body.toRotationMatrix();
+  const Vec3T mc = in.mag - s_.bias_mag;
+  const T mc_norm = mc.norm();
+  const T ref_norm = s_.mag_ref_earth.norm();
+  const Vec3T up_body = Rm.row(2).transpose();
+  // sines of the measured and the reference dip (no asin per sample: see dipDiffers)
+  const T sin_dip_meas = std::clamp(-up_body.dot(mc) / mc_norm, T(-1), T(1));
+  const T sin_dip_ref = std::clamp(-s_.mag_ref_earth(2) / ref_norm, T(-1), T(1));
+  // Tolerances widen with the uncertainty of x_m (2σ), so that an unlearnt hard-iron offset is not
+  // mistaken for a disturbance (it would then never be learnt).
+  const T sigma_m = std::sqrt(s_.P.template block<3, 3>(9, 9).trace() * T(1.0 / 3) +
+                              s_.P.template block<2, 2>(12, 12).trace() * T(0.5));
+  const T norm_tol = std::max(c_.mag_norm_tol * ref_norm, T(2) * sigma_m);
+  const T dip_tol = c_.dip_tol + T(2) * sigma_m / ref_norm;
+  const bool disturbed =
+      std::abs(mc_norm - ref_norm) > norm_tol || dipDiffers(sin_dip_meas, sin_dip_ref, dip_tol);
+  gate.ok_time = disturbed ? T(0) : gate.ok_time + dt;
+  gate.bad_time = disturbed ? gate.bad_time + dt : T(0);
+  const T klp = dt == in.dt ? dtc.k_mag_lp : dt / (T(kMagLowpassTau) + dt);
+  gate.lp_norm += klp * (mc_norm - gate.lp_norm);
+  gate.lp_dip_sin += klp * (sin_dip_meas - gate.lp_dip_sin);
+  if (p_.mag_rejection && gate.bad_time > T(p_.mag_accept_time)) {
+    // Off the reference for so long that the reference is what is wrong (a new place, a magnet
+    // fixed to the sensor): take the present field as the new m_n.
+    setMagRef(gate.lp_norm, std::asin(std::clamp(gate.lp_dip_sin, T(-1), T(1))));
+    s_.P.template bottomRows<2>().setZero();
+    s_.P.template rightCols<2>().setZero();
+    s_.P(12, 12) = s_.P(13, 13) = T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0);
+    gate.bad_time = T(0);
+    gate.ok_time = T(1e9);
+    return;
+  }
+  if (p_.mag_rejection && s_.init_done && (disturbed || gate.ok_time < T(p_.mag_recovery_time))) {
+    *flags |= kFlagMagDisturbed;
+    return;
+  }
+  if (headingReacquire(Rm, mc, dt)) {
+    // Heading far off the field's for heading_reset_time (a wrong initial orientation, a lost
+    // heading): the linearised update cannot pull it back (its gain is inflated away and x_m
+    // absorbs the rest), so the heading is re-initialised from the field, tilt kept.
+    *flags |= kFlagReinitialised;
+    return;
+  }
+  const Vec3T eps = in.mag - (Rm.transpose() * s_.mag_ref_earth + s_.bias_mag);
+  // Heading only: η is in the earth frame, so its z component is the rotation about the vertical;
+  // dropping the x, y columns keeps the field from tilting the estimate.
+  // ∂h/∂(m_N, m_U) = R̃ᵀ [e_north, e_up] (rows 1 and 2 of R̃) on the reference states.
+  detail::GainTerm<T> terms[5];
+  int n = 0;
+  const Vec3T& mr = s_.mag_ref_earth;
+  if (p_.mag_heading_only) {
+    terms[n++] = refJacobianTerm(Rm, mr, 2);
+  } else {
+    for (int k = 0; k < 3; ++k) terms[n++] = refJacobianTerm(Rm, mr, k);
+  }
+  terms[n++] = {12, {Rm(1, 0), Rm(1, 1), Rm(1, 2)}};
+  terms[n++] = {13, {Rm(2, 0), Rm(2, 1), Rm(2, 2)}};
+  bool inflated = false;
+  const T r_mag = dt == in.dt ? dtc.r_mag : c_.mag_n2 / dt;
+  s_.nis_mag = measurementUpdate(eps, terms, n, 3, r_mag, &inflated, flags);
+  if (inflated) *flags |= kFlagMagInflated;
+}
+
+// Stage 7: rest detection (beyond the paper): still for rest_time → zero-rate update
+// y_g = x_g + v_g. Still means: the low-passed rate within rest_sigmas standard deviations of the
+// bias (the low-passed noise of the sensor, measured in the initial still window, plus the bias's
+// own uncertainty), the low-passed specific force within rest_acc_threshold of its value at the
+// start of the rest, and (9D) the low-passed field within rest_sigmas standard deviations of its
+// value at the start (a slow turn moves the field in the sensor frame, a rest does not). Without a
+// noise estimate (no still initial window, or rest_sigmas = 0) the rate must stay below
+// rest_gyr_threshold instead and the field is not tested.
+template <typename T>
+void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags) {
+  if (!p_.rest_detection) return;
+  Ekf21RestDetector<T>& r = s_.rest;
+  const Vec3T dw = r.lp_gyr - s_.bias_gyr;
+  bool still_now = in.acc_present && (r.lp_acc - r.acc_ref).norm() < c_.rest_acc;
+  const bool noise_known = p_.rest_sigmas > 0 && r.gyr_var >= T(0);
+  if (noise_known) {
+    const T k2 = T(p_.rest_sigmas * p_.rest_sigmas);
+    const T lp_factor = dtc.lp_var_factor;  // variance of the low-passed white noise / raw variance
+    // The bias may have moved from the window's mean by its random walk since (a model of the
+    // sensor, not the filter's covariance, whose noise densities are allowances for motion).
+    r.since_init += in.dt;
+    const T gyr_allow = T(3) * (r.gyr_var * lp_factor + r.bias_var0 + c_.gyr_rw2 * r.since_init);
+    still_now = still_now && dw.squaredNorm() <= k2 * gyr_allow;
+    if (in.mag_present && r.mag_var >= T(0)) {
+      const T mag_allow = T(6) * r.mag_var * lp_factor;  // two low-passed values, three axes
+      still_now = still_now && (r.lp_mag - r.mag_ref).squaredNorm() <= k2 * mag_allow;
+    }
+  } else {
+    still_now = still_now && dw.norm() < c_.rest_gyr;
+  }
+  if (still_now) {
+    r.time += in.dt;
+  } else {
+    r.time = T(0);
+    r.acc_ref = r.lp_acc;
+    r.mag_ref = r.lp_mag;
+  }
+  if (r.time >= T(p_.rest_time)) {
+    bool inflated = false;
+    measurementUpdate(in.gyr - s_.bias_gyr, nullptr, 0, 1, dtc.r_rest, &inflated, flags);
+    *flags |= kFlagStill;
   }
 }
 
 template <typename T>
 std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt) {
   s_.samples += 1;
-  const bool has_mag = mag != nullptr;
-  const Vec3T m = has_mag ? *mag : Vec3T::Zero();
-  std::uint32_t flags = has_mag ? 0u : std::uint32_t(kFlagNoMag);
-  const bool finite = allFinite(gyr) && allFinite(acc) && (!has_mag || allFinite(m)) && std::isfinite(dt);
-  if (!finite || (s_.initialised && !(dt > T(0)))) {
-    return finish(flags | kFlagRejected | (s_.init_done ? 0u : std::uint32_t(kFlagInitialising)));
-  }
-  const T an = acc.norm();
-  const bool acc_ok = an > T(0.5) * c_.gravity && an < T(5) * c_.gravity;
-  const bool mag_usable = has_mag && m.norm() > T(0) && m.norm() < T(1e4);
-
-  if (s_.initialised && dt > T(p_.max_dt)) {
-    // A gap beyond any sensible propagation: start over (§3.8 again), keeping the parameters.
-    restart();
-    flags |= kFlagReinitialised;
-  }
+  std::uint32_t flags = 0;
+  SampleIn in;
+  if (!admit(gyr, acc, mag, dt, &in, &flags)) return finish(flags);
   if (!s_.initialised) {
-    if (!acc_ok && !s_.q0_given) {
-      return finish(flags | kFlagAccSkipped | kFlagInitialising);
-    }
-    initialiseFrom(acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, Vec3T::Zero(), T(0));
-    s_.dt_mean = T(0);
-    computeOutputs(gyr, acc, m, has_mag);
-    s_.last_gyr = gyr;
-    s_.last_acc = acc;
-    s_.last_mag = m;
-    return finish(flags | kFlagInitialising);
+    initialiseFirst(in, &flags);
+    return finish(flags);
   }
-
-  // Gap detection: dt far above the running mean period is propagated with the real dt and flagged.
-  if (s_.dt_mean > T(0) && dt > T(10) * s_.dt_mean) {
-    flags |= kFlagGap;
-  } else {
-    s_.dt_mean = s_.dt_mean > T(0) ? s_.dt_mean + T(0.01) * (dt - s_.dt_mean) : dt;
-  }
-  s_.last_dt = dt;
+  handleGap(&in, &flags);
+  s_.last_dt = in.dt;
   bool saturated = false;
   if (p_.gyr_range > 0) {
-    const T lim = T(p_.gyr_range) * T(0.999);
-    saturated = (gyr.array().abs() >= lim).any();
+    const T lim = T(p_.gyr_range) * T(kGyrRangeFraction);
+    saturated = (in.gyr.array().abs() >= lim).any();
     if (saturated) flags |= kFlagGyrSaturated;
   }
-
-  const DtCoeffs& dtc = dtCoeffs(dt);
+  const DtCoeffs& dtc = dtCoeffs(in.dt);
   // A state from setState() is checked before use; otherwise it is the one this step left healthy.
   const bool incoming_healthy = !state_given_ || healthy(true);
   state_given_ = false;
-  // First-order low-pass of the raw samples for the still tests (init window, rest detection).
-  if (!s_.lp_started) {
-    s_.lp_gyr = gyr;
-    s_.lp_acc = acc;
-    s_.lp_started = true;
-  } else {
-    const T k = dtc.k_rest;
-    s_.lp_gyr += k * (gyr - s_.lp_gyr);
-    s_.lp_acc += k * (acc - s_.lp_acc);
-  }
-  Mat3<T> R = timeUpdate(gyr, dt, saturated);  // of the propagated orientation
+  lowpassStillTests(in, dtc.k_rest);
+  // Stage 4: time update (and, until initialisation has finished, the still-window search).
+  Mat3<T> R = timeUpdate(in.long_gap ? in.gyr_integrated : in.gyr, in.dt, saturated);
   if (!s_.init_done) {
-    accumulateInit(gyr, acc, m, mag_usable, dt);
+    accumulateInit(in);
     if (!s_.init_done) flags |= kFlagInitialising;
     R = s_.q_earth_body.toRotationMatrix();  // the window may have just initialised it
   }
-
-  // Accelerometer: y_a = Rᵀ(−g_n) + x_a + v_a, eq. (5), with the linear acceleration as noise.
-  if (acc_ok) {
-    // ε = y − (Rᵀ g_up + x_a), g_up = (0, 0, g); Rᵀ e_z is the third row of R.
-    Vec3T eps;
-    if (p_.acc_lowpass_tau > 0) {
-      // Addition beyond the paper: the specific force low-passed in the earth frame
-      // (acc_lowpass_tau); y = Rᵀ f_lp + x_a, so ε = Rᵀ (f_lp − g_up).
-      const Vec3T f_earth = R * (acc - s_.bias_acc);
-      if (s_.lp_acc_earth.squaredNorm() == T(0)) s_.lp_acc_earth = f_earth;
-      s_.lp_acc_earth += dtc.k_acc_lp * (f_earth - s_.lp_acc_earth);
-      eps = R.transpose() * Vec3T(s_.lp_acc_earth(0), s_.lp_acc_earth(1), s_.lp_acc_earth(2) - c_.gravity);
-    } else {
-      eps = acc - s_.bias_acc - c_.gravity * R.row(2).transpose();
-    }
-    // Rᵀ [g_up×]: its third column is zero (g_up × e_z = 0), so only η columns 0, 1 enter:
-    // column 0 is g R̃ᵀ e_y (row 1 of R̃), column 1 is −g R̃ᵀ e_x (row 0) — refJacobianTerm with
-    // r = (0, 0, g), the products with the zero components left out (measured: +24 instructions
-    // per sample in double, +57 in float, for multiplying by them).
-    const T g = c_.gravity;
-    const detail::GainTerm<T> terms[2] = {{0, {g * R(1, 0), g * R(1, 1), g * R(1, 2)}},
-                                          {1, {-g * R(0, 0), -g * R(0, 1), -g * R(0, 2)}}};
-    bool inflated = false;
-    s_.nis_acc = measurementUpdate(eps, terms, 2, 2, dtc.r_acc, &inflated);
-    if (inflated) flags |= kFlagAccInflated | kFlagAccDisturbed;
-    if (tiltReacquire(dt)) flags |= kFlagReinitialised;
-  } else {
-    flags |= kFlagAccSkipped;
-  }
-  // Magnetometer: y_m = Rᵀ m_n + x_m + v_m, eq. (6) (x_m in the sensor frame, see docs).
-  if (mag_usable && s_.mag_ref_earth.squaredNorm() > T(0)) {
-    const Mat3<T> Rm = s_.q_earth_body.toRotationMatrix();
-    const Vec3T mc = m - s_.bias_mag;
-    const T mc_norm = mc.norm();
-    const T ref_norm = s_.mag_ref_earth.norm();
-    const Vec3T up_body = Rm.row(2).transpose();
-    // sines of the measured and the reference dip (no asin per sample: see dipDiffers)
-    const T sin_dip_meas = std::clamp(-up_body.dot(mc) / mc_norm, T(-1), T(1));
-    const T sin_dip_ref = std::clamp(-s_.mag_ref_earth(2) / ref_norm, T(-1), T(1));
-    // Tolerances widen with the uncertainty of x_m (2σ; 3σ let a disturbance in, 1σ blocked
-    // learning), so that an unlearnt hard-iron offset is
-    // not mistaken for a disturbance (it would then never be learnt).
-    const T sigma_m = std::sqrt(s_.P.template block<3, 3>(9, 9).trace() * T(1.0 / 3) +
-                                s_.P.template block<2, 2>(12, 12).trace() * T(0.5));
-    const T norm_tol = std::max(c_.mag_norm_tol * ref_norm, T(2) * sigma_m);
-    const T dip_tol = c_.dip_tol + T(2) * sigma_m / ref_norm;
-    const bool disturbed =
-        std::abs(mc_norm - ref_norm) > norm_tol || dipDiffers(sin_dip_meas, sin_dip_ref, dip_tol);
-    s_.mag_ok_time = disturbed ? T(0) : s_.mag_ok_time + dt;
-    s_.mag_bad_time = disturbed ? s_.mag_bad_time + dt : T(0);
-    const T klp = dtc.k_mag_lp;
-    s_.lp_mag_norm += klp * (mc_norm - s_.lp_mag_norm);
-    s_.lp_mag_dip_sin += klp * (sin_dip_meas - s_.lp_mag_dip_sin);
-    if (p_.mag_rejection && s_.mag_bad_time > T(p_.mag_accept_time)) {
-      // Off the reference for so long that the reference is what is wrong (a new place, a
-      // magnet fixed to the sensor): take the present field as the new m_n.
-      setMagRef(s_.lp_mag_norm, std::asin(std::clamp(s_.lp_mag_dip_sin, T(-1), T(1))));
-      s_.P.template bottomRows<2>().setZero();
-      s_.P.template rightCols<2>().setZero();
-      s_.P(12, 12) = s_.P(13, 13) = T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0);
-      s_.mag_bad_time = T(0);
-      s_.mag_ok_time = T(1e9);
-    } else if (p_.mag_rejection && s_.init_done && (disturbed || s_.mag_ok_time < T(p_.mag_recovery_time))) {
-      flags |= kFlagMagDisturbed;
-    } else if (headingReacquire(Rm, m, dt)) {
-      // Heading far off the field's for heading_reset_time (a wrong initial orientation, a lost
-      // heading): the linearised update cannot pull it back (its gain is inflated away and x_m
-      // absorbs the rest), so the heading is re-initialised from the field, tilt kept.
-      flags |= kFlagReinitialised;
-    } else {
-      const Vec3T eps = m - (Rm.transpose() * s_.mag_ref_earth + s_.bias_mag);
-      // Heading only: η is in the earth frame, so its z component is the rotation about the
-      // vertical; dropping the x, y columns keeps the field from tilting the estimate.
-      // ∂h/∂(m_N, m_U) = R̃ᵀ [e_north, e_up] (rows 1 and 2 of R̃) on the reference states.
-      detail::GainTerm<T> terms[5];
-      int n = 0;
-      const Vec3T& mr = s_.mag_ref_earth;
-      if (p_.mag_heading_only) {
-        terms[n++] = refJacobianTerm(Rm, mr, 2);
-      } else {
-        for (int k = 0; k < 3; ++k) terms[n++] = refJacobianTerm(Rm, mr, k);
-      }
-      terms[n++] = {12, {Rm(1, 0), Rm(1, 1), Rm(1, 2)}};
-      terms[n++] = {13, {Rm(2, 0), Rm(2, 1), Rm(2, 2)}};
-      bool inflated = false;
-      s_.nis_mag = measurementUpdate(eps, terms, n, 3, dtc.r_mag, &inflated);
-      if (inflated) flags |= kFlagMagInflated;
-    }
-  }
-  // Rest detection (beyond the paper): still for rest_time → zero-rate update y_g = x_g + v_g.
-  if (p_.rest_detection) {
-    const bool still_now = (s_.lp_gyr - s_.bias_gyr).norm() < c_.rest_gyr &&
-                           (s_.lp_acc - s_.rest_acc_ref).norm() < c_.rest_acc && acc_ok;
-    if (still_now) {
-      s_.rest_time += dt;
-    } else {
-      s_.rest_time = T(0);
-      s_.rest_acc_ref = s_.lp_acc;
-    }
-    if (s_.rest_time >= T(p_.rest_time)) {
-      bool inflated = false;
-      measurementUpdate(gyr - s_.bias_gyr, nullptr, 0, 1, dtc.r_rest, &inflated);
-      flags |= kFlagStill;
-    }
-  }
-  // Divergence guard: a covariance that is no longer finite or has a negative variance, or a
-  // non-finite state, cannot be repaired by further updates: start over from this sample.
+  correctAcc(in, R, dtc, &flags);
+  correctMag(in, dtc, &flags);
+  restUpdate(in, dtc, &flags);
+  // Stage 8: divergence guard. A covariance that is no longer finite or has a negative variance,
+  // or a non-finite state, cannot be repaired by further updates: start over from this sample.
   if (!healthy(s_.samples % 16 == 0) || !incoming_healthy) {
     restart();
-    initialiseFrom(acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, Vec3T::Zero(), T(0));
+    initialiseFrom(in.acc_present ? in.acc : Vec3T(T(0), T(0), c_.gravity), in.mag, in.mag_present, false,
+                   Vec3T::Zero(), T(0));
     flags |= kFlagReinitialised | kFlagInitialising;
   }
-  computeOutputs(gyr, acc, m, has_mag);
-  s_.last_gyr = gyr;
-  s_.last_acc = acc;
-  s_.last_mag = m;
+  computeOutputs(in);
+  s_.last_gyr = in.gyr;
   return finish(flags);
 }
 
 template <typename T>
 bool Ekf21<T>::headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body, T dt) {
   if (!(p_.heading_reset_deg > 0) || !s_.init_done) return false;
-  // Horizontal direction of the measured field in the earth frame, against north (0 = north,
-  // positive towards east).
+  Ekf21MagGate<T>& gate = s_.mag_gate;
+  // Horizontal direction of the hard-iron-corrected field in the earth frame, against north (0 =
+  // north, positive towards east).
   const Vec3T m_earth = R * mag_corrected_body;
   const T horiz = std::sqrt(m_earth(0) * m_earth(0) + m_earth(1) * m_earth(1));
   if (!(horiz > T(0.2) * std::abs(s_.mag_ref_earth(1)))) return false;
   // |α| > heading_reset_deg, with α the angle of the field's horizontal part from north, is
   // cos α < cos(heading_reset_deg): no atan2 unless the heading is reset.
   const bool off = m_earth(1) < c_.cos_heading_reset * horiz;
-  s_.heading_off_time = off ? s_.heading_off_time + dt : T(0);
-  if (s_.heading_off_time < T(p_.heading_reset_time)) return false;
+  gate.heading_off_time = off ? gate.heading_off_time + dt : T(0);
+  if (gate.heading_off_time < T(p_.heading_reset_time)) return false;
   const T alpha = std::atan2(m_earth(0), m_earth(1));
   // Rotating the earth frame by α about the vertical brings the field to north: q̃ ← Rz(α) ⊗ q̃.
   s_.q_earth_body = (QuatT(Eigen::AngleAxis<T>(alpha, Vec3T::UnitZ())) * s_.q_earth_body).normalized();
@@ -807,7 +976,7 @@ bool Ekf21<T>::headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_bod
   s_.P.template middleRows<3>(9).setZero();
   s_.P.template middleCols<3>(9).setZero();
   s_.P.template block<3, 3>(9, 9).diagonal().setConstant(T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0));
-  s_.heading_off_time = T(0);
+  gate.heading_off_time = T(0);
   return true;
 }
 
@@ -831,7 +1000,7 @@ bool Ekf21<T>::tiltReacquire(T dt) {
   // earth-frame low-pass lags the error it detected), rotated into the earth frame with the
   // current estimate; the rotation taking it to e_z is applied in the earth frame, q̃ ← q_c ⊗ q̃,
   // and the earth-frame low-pass restarts from it.
-  const Vec3T up_earth = s_.q_earth_body * (s_.lp_acc - s_.bias_acc);
+  const Vec3T up_earth = s_.q_earth_body * (s_.rest.lp_acc - s_.bias_acc);
   if (!(up_earth.norm() > T(0.5) * c_.gravity)) return false;
   const QuatT qc = QuatT::FromTwoVectors(up_earth, Vec3T::UnitZ());
   s_.q_earth_body = (qc * s_.q_earth_body).normalized();
@@ -867,6 +1036,7 @@ std::uint32_t Ekf21<T>::finish(std::uint32_t flags) {
   c.acc_disturbed += (flags & kFlagAccDisturbed) ? 1 : 0;
   c.gyr_saturated += (flags & kFlagGyrSaturated) ? 1 : 0;
   c.gap += (flags & kFlagGap) ? 1 : 0;
+  c.not_positive_definite += (flags & kFlagUpdateSkipped) ? 1 : 0;
   return flags;
 }
 
@@ -893,6 +1063,7 @@ Ekf21Diagnostics<T> Ekf21<T>::diagnostics() const {
   d.acc_disturbed_samples = s_.counts.acc_disturbed;
   d.gyr_saturated_samples = s_.counts.gyr_saturated;
   d.gap_samples = s_.counts.gap;
+  d.skipped_updates = s_.counts.not_positive_definite;
   return d;
 }
 

@@ -85,8 +85,12 @@ std::vector<ParamInfo> makeEkf21Table() {
           "time constant of the earth-frame low-pass of the specific force before the accelerometer "
           "update; 0 = raw samples (the paper)"),
       ORIENT_PARAM_B(P, rest_detection, "zero-rate updates while the sensor is still"),
+      ORIENT_PARAM_D(P, rest_sigmas, "1", 0.0, 1e3,
+                     "standard deviations (sensor noise from the initial still window, low-passed, plus "
+                     "the bias uncertainty) the low-passed rate and field may deviate while still; 0 = "
+                     "rest_gyr_threshold"),
       ORIENT_PARAM_D(P, rest_gyr_threshold, "rad/s", 0.0, 100.0,
-                     "|ω| below this for a sample to count as still"),
+                     "|ω| below this counts as still while the sensor's noise is unknown"),
       ORIENT_PARAM_D(P, rest_acc_threshold, "m/s²", 0.0, 1000.0,
                      "|f - mean f| below this for a sample to count as still"),
       ORIENT_PARAM_D(P, rest_time, "s", 0.0, 1e6, "still this long before the zero-rate update starts"),
@@ -118,7 +122,13 @@ std::vector<ParamInfo> makeEkf21Table() {
                      "initial std of roll/pitch when starting in motion"),
       ORIENT_PARAM_D(P, init_heading_sigma_deg, "deg", 0.0, 180.0,
                      "initial std of heading when starting in motion"),
-      ORIENT_PARAM_D(P, max_dt, "s", 1e-9, 1e9, "a gap longer than this re-initialises the filter"),
+      ORIENT_PARAM_D(P, gap_periods, "1", 1.0, 1e9,
+                     "a dt above this many running-mean sample periods is flagged as a gap"),
+      ORIENT_PARAM_D(P, max_dt, "s", 1e-9, 1e9,
+                     "a gap longer than this is not measured: orientation variance grows by "
+                     "(gap_rate_sigma·dt)², biases and field kept"),
+      ORIENT_PARAM_D(P, gap_rate_sigma, "rad/s", 0.0, 1e3,
+                     "std of the unmeasured rate change over a gap longer than max_dt"),
       ParamInfo{"frame", "", "earth frame of the orientation output: \"enu\" or \"ned\"", 0.0, 1.0,
                 ParamKind::Frame, false,
                 [](const P& p) -> double { return p.frame == Frame::NED ? 1.0 : 0.0; },

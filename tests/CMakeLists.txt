@@ -12,6 +12,7 @@ endfunction()
 
 orient_add_test(test_rotation test_rotation.cpp)
 orient_add_test(test_ekf21 test_ekf21.cpp)
+orient_add_test(test_ekf21_regressions test_ekf21_regressions.cpp)
 orient_add_test(test_io test_io.cpp)
 orient_add_test(test_analysis test_analysis.cpp)
 orient_add_test(test_baselines test_baselines.cpp)

@@ -334,11 +334,13 @@ TEST(Ekf21Api, RejectsNonFiniteAndBadDt) {
   Ekf21d f;
   const Vec3d acc(0, 0, 9.81), mag(0, 25, -43);
   for (int i = 0; i < 200; ++i) f.update(Vec3d::Zero(), acc, mag, i ? 0.01 : 0.0);
-  const auto before = f.getState();
   const double nan = std::numeric_limits<double>::quiet_NaN();
   EXPECT_TRUE(f.update(Vec3d(nan, 0, 0), acc, mag, 0.01) & kFlagRejected);
-  EXPECT_TRUE(f.update(Vec3d::Zero(), acc, Vec3d(0, std::numeric_limits<double>::infinity(), 0), 0.01) &
-              kFlagRejected);
+  // a non-finite magnetometer only skips the magnetometer correction
+  const auto fm = f.update(Vec3d::Zero(), acc, Vec3d(0, std::numeric_limits<double>::infinity(), 0), 0.01);
+  EXPECT_FALSE(fm & kFlagRejected);
+  EXPECT_TRUE(fm & kFlagNoMag);
+  const auto before = f.getState();
   EXPECT_TRUE(f.update(Vec3d::Zero(), acc, mag, 0.0) & kFlagRejected);
   EXPECT_TRUE(f.update(Vec3d::Zero(), acc, mag, -0.01) & kFlagRejected);
   EXPECT_EQ(f.getState().q_earth_body.coeffs(), before.q_earth_body.coeffs());
@@ -438,14 +440,21 @@ TEST(Ekf21Robust, DiagnosticsDecodeAndCount) {
   d = f.diagnostics();
   EXPECT_TRUE(d.mag_disturbed);
   EXPECT_GE(d.nis_acc, 0.0);
-  f.update(Vec3d::Zero(), acc, mag, 5.0);  // beyond max_dt: automatic re-initialisation
+  f.update(Vec3d::Zero(), acc, mag, 5.0);  // beyond max_dt: a gap, propagated
+  d = f.diagnostics();
+  EXPECT_TRUE(d.gap);
+  EXPECT_FALSE(d.reinitialised);
+  auto broken = f.getState();  // a diverged state: automatic re-initialisation at the next sample
+  broken.P(0, 0) = std::numeric_limits<double>::quiet_NaN();
+  f.setState(broken);
+  f.update(Vec3d::Zero(), acc, mag, 0.01);
   d = f.diagnostics();
   EXPECT_TRUE(d.reinitialised);
   EXPECT_EQ(d.reinitialisations, 1u);
   EXPECT_EQ(d.rejected_samples, 1u);  // kept across the re-initialisation
   EXPECT_EQ(d.gyr_saturated_samples, 1u);
-  EXPECT_EQ(d.gap_samples, 1u);
-  EXPECT_EQ(d.samples, 305u);
+  EXPECT_EQ(d.gap_samples, 2u);
+  EXPECT_EQ(d.samples, 306u);
   f.reset();
   d = f.diagnostics();
   EXPECT_EQ(d.samples, 0u);
@@ -501,8 +510,11 @@ TEST(Ekf21Robust, GyroSaturationGapsAndLongGaps) {
   const auto gap = f.update(Vec3d::Zero(), acc, mag, 0.5);  // 50 periods: propagated, flagged
   EXPECT_TRUE(gap & kFlagGap);
   EXPECT_FALSE(gap & kFlagReinitialised);
-  const auto big = f.update(Vec3d::Zero(), acc, mag, 5.0);  // beyond max_dt: start over
-  EXPECT_TRUE(big & kFlagReinitialised);
+  const Vec3d bias = f.gyrBias();
+  const auto big = f.update(Vec3d::Zero(), acc, mag, 5.0);  // beyond max_dt: variance grows, biases kept
+  EXPECT_TRUE(big & kFlagGap);
+  EXPECT_FALSE(big & kFlagReinitialised);
+  EXPECT_LT((f.gyrBias() - bias).norm(), 1e-4);
   EXPECT_TRUE(f.quaternion().coeffs().allFinite());
 }
 

@@ -29,18 +29,21 @@ struct GainTerm;  // src/ekf21_kernels.hpp
 
 /// Per-sample diagnostic flags (bit mask), also written as the CLI's `flags` column.
 enum Flag : std::uint32_t {
-  kFlagInitialising = 1u << 0,   ///< no stationary initialisation yet (provisional estimate)
-  kFlagStill = 1u << 1,          ///< rest detected: zero-rate update applied
-  kFlagMagDisturbed = 1u << 2,   ///< magnetometer update skipped: field norm or dip off the reference
-  kFlagAccDisturbed = 1u << 3,   ///< external acceleration detected (acc update inflated or skipped)
-  kFlagRejected = 1u << 4,       ///< sample rejected (NaN/Inf, dt <= 0): state untouched
-  kFlagReinitialised = 1u << 5,  ///< filter re-initialised at this sample
-  kFlagGyrSaturated = 1u << 6,   ///< a gyroscope axis at its range: gyroscope trusted less
-  kFlagGap = 1u << 7,            ///< dt far above the nominal sample period (propagated with real dt)
-  kFlagNoMag = 1u << 8,          ///< no magnetometer measurement in this sample (6D)
-  kFlagAccSkipped = 1u << 9,     ///< accelerometer update skipped (zero/absurd norm)
-  kFlagMagInflated = 1u << 10,   ///< magnetometer innovation covariance inflated (second step)
-  kFlagAccInflated = 1u << 11,   ///< accelerometer innovation covariance inflated (second step)
+  kFlagInitialising = 1u << 0,  ///< no stationary initialisation yet (provisional estimate)
+  kFlagStill = 1u << 1,         ///< rest detected: zero-rate update applied
+  kFlagMagDisturbed = 1u << 2,  ///< magnetometer update skipped: field norm or dip off the reference
+  kFlagAccDisturbed = 1u << 3,  ///< external acceleration detected (acc update inflated or skipped)
+  kFlagRejected =
+      1u
+      << 4,  ///< sample rejected (gyroscope or dt NaN/Inf, dt <= 0): state untouched, dt carried to the next
+  kFlagReinitialised = 1u << 5,   ///< filter re-initialised at this sample
+  kFlagGyrSaturated = 1u << 6,    ///< a gyroscope axis at its range: gyroscope trusted less
+  kFlagGap = 1u << 7,             ///< dt far above the nominal sample period (propagated with real dt)
+  kFlagNoMag = 1u << 8,           ///< no usable magnetometer measurement in this sample (6D, NaN/Inf, zero)
+  kFlagAccSkipped = 1u << 9,      ///< accelerometer update skipped (no usable sample: NaN/Inf or zero)
+  kFlagMagInflated = 1u << 10,    ///< magnetometer innovation covariance inflated (second step)
+  kFlagAccInflated = 1u << 11,    ///< accelerometer innovation covariance inflated (second step)
+  kFlagUpdateSkipped = 1u << 12,  ///< an update skipped: its innovation covariance not positive definite
 };
 
 /// Every tunable of Ekf21, in SI units (rad, s, m/s², µT). Densities are "per √Hz": a white noise
@@ -85,13 +88,18 @@ struct Ekf21Params {
   /// the current estimate) before the accelerometer update; linear acceleration, whose earth-frame
   /// mean is Δv/T, is averaged out. 0 = raw samples (the paper).
   double acc_lowpass_tau = 1.5;
-  bool rest_detection = true;        ///< zero-rate updates while the sensor is still
-  double rest_gyr_threshold = 0.03;  ///< rad/s: |ω| below this for a sample to count as still
+  bool rest_detection = true;  ///< zero-rate updates while the sensor is still
+  /// How many standard deviations the low-passed rate (and, 9D, field) may deviate while still: the
+  /// sensor's own noise measured in the initial still window, low-passed, plus the bias's
+  /// uncertainty (5: noise alone breaks a rest with a chance below 1e-4 per low-pass time constant).
+  /// 0 = the fixed rest_gyr_threshold instead.
+  double rest_sigmas = 5.0;
+  double rest_gyr_threshold = 0.03;  ///< rad/s: |ω| below this counts as still, while the noise is unknown
   double rest_acc_threshold = 0.3;   ///< m/s²: |f - mean f| below this for a sample to count as still
   double rest_time = 1.0;            ///< s: still this long before the zero-rate update starts
   double rest_filter_tau = 0.1;      ///< s: time constant of the low-pass applied before the still tests
   bool mag_rejection = true;         ///< skip the mag update when the field's norm or dip is off
-  double mag_norm_tolerance = 0.05;  ///< relative deviation of |m - x_m| from |m_n| accepted (or 3σ of x_m)
+  double mag_norm_tolerance = 0.05;  ///< relative deviation of |m - x_m| from |m_n| accepted (or 2σ of x_m)
   double mag_dip_tolerance_deg = 5.0;  ///< deviation of the dip from δ still accepted, degrees
   double mag_ref_rw = 0.002;           ///< µT/√s: random walk of the earth field m_n (m_N, m_U states)
   double mag_accept_time = 120.0;      ///< s: a field off its reference this long becomes the new reference
@@ -105,60 +113,96 @@ struct Ekf21Params {
   double init_max_wait = 10.0;           ///< s: give up waiting for a still window after this long
   double init_tilt_sigma_deg = 10.0;     ///< initial std of roll/pitch when starting in motion
   double init_heading_sigma_deg = 30.0;  ///< initial std of heading when starting in motion
-  double max_dt = 1.0;                   ///< s: a gap longer than this re-initialises the filter
-  Frame frame = Frame::ENU;              ///< earth frame of the orientation output
+  double gap_periods = 10.0;  ///< a dt above this many running-mean sample periods is flagged as a gap
+  /// s: a gap longer than this is not measured by the gyroscope: the orientation's variance grows by
+  /// (gap_rate_sigma · dt)², biases and field are kept, the low-passes start over.
+  double max_dt = 1.0;
+  double gap_rate_sigma = 0.5;  ///< rad/s: std of the unmeasured rate change over a gap longer than max_dt
+  Frame frame = Frame::ENU;     ///< earth frame of the orientation output
+};
+
+/// The initial still-window search (§3.8): sums over the current candidate window.
+template <typename T>
+struct Ekf21InitWindow {
+  T time = T(0);      ///< s since the first sample
+  T win_time = T(0);  ///< s, duration of the current still candidate window
+  Vec3<T> gyr = Vec3<T>::Zero(), acc = Vec3<T>::Zero(), mag = Vec3<T>::Zero();  ///< sums
+  Vec3<T> gyr_sq = Vec3<T>::Zero(), mag_sq = Vec3<T>::Zero();  ///< sums of squares (noise estimate)
+  Vec3<T> acc_first = Vec3<T>::Zero();  ///< low-passed specific force at the window's start
+  Vec3<T> mag_first = Vec3<T>::Zero();  ///< low-passed field at the window's start
+  long n = 0, mag_n = 0;
+  T ref_norm_sum = T(0), ref_dip_sum = T(0);  ///< running sums for m_n when starting in motion
+  long ref_n = 0;
+};
+
+/// The magnetometer gate: how long the field has been off (or back on) its reference, and the
+/// low-passed field used when a lasting change becomes the new reference.
+template <typename T>
+struct Ekf21MagGate {
+  T bad_time = T(0);          ///< s the field has been off its reference without interruption
+  T ok_time = T(1e9);         ///< s since the field was last off its reference
+  T lp_norm = T(0);           ///< low-passed |m - x_m| (1 s), for re-acceptance
+  T lp_dip_sin = T(0);        ///< low-passed sin(dip) (1 s), for re-acceptance
+  T heading_off_time = T(0);  ///< s the heading has been far off the field's (re-acquisition)
+};
+
+/// Rest detection and the low-passed samples its tests (and the initial window's) use.
+template <typename T>
+struct Ekf21RestDetector {
+  T time = T(0);                                                 ///< s still without interruption
+  Vec3<T> acc_ref = Vec3<T>::Zero(), mag_ref = Vec3<T>::Zero();  ///< low-passed f, m at the rest's start
+  Vec3<T> lp_gyr = Vec3<T>::Zero(), lp_acc = Vec3<T>::Zero(), lp_mag = Vec3<T>::Zero();  ///< rest_filter_tau
+  bool lp_started = false;
+  T gyr_var = T(-1);    ///< rad²/s², per-sample variance of the raw gyroscope (still window); < 0 unknown
+  T mag_var = T(-1);    ///< µT², per-sample variance of the raw magnetometer (still window); < 0 unknown
+  T bias_var0 = T(0);   ///< rad²/s², variance of the still window's mean rate (the initial bias)
+  T since_init = T(0);  ///< s since the still window
+  T dt_mean = T(0);     ///< s, running mean sample period (gap detection)
 };
 
 /// Everything that changes while filtering; getState()/setState() round-trip it exactly.
 template <typename T>
 struct Ekf21State {
   using MatP = Eigen::Matrix<T, 14, 14>;
+  // --- the estimate ---
   Quat<T> q_earth_body = Quat<T>::Identity();  ///< linearisation point q̃ (ENU), eq. (20)/(27)
   Vec3<T> bias_gyr = Vec3<T>::Zero();          ///< x_g, rad/s, body
   Vec3<T> bias_acc = Vec3<T>::Zero();          ///< x_a, m/s², body
   Vec3<T> bias_mag = Vec3<T>::Zero();          ///< x_m, µT, body
   MatP P = MatP::Identity();                   ///< covariance of [η, x_g, x_a, x_m, m_N, m_U]
-  Vec3<T> rate_body = Vec3<T>::Zero();         ///< ω, eq. (21)
-  Vec3<T> lin_acc_body = Vec3<T>::Zero();      ///< a, eq. (23), gravity removed
-  Vec3<T> field_body = Vec3<T>::Zero();        ///< m, eq. (25)
   Vec3<T> mag_ref_earth = Vec3<T>::Zero();     ///< m_n (ENU), eq. (7)
-  Vec3<T> last_gyr = Vec3<T>::Zero(), last_acc = Vec3<T>::Zero(), last_mag = Vec3<T>::Zero();
-  T last_dt = T(0);
-  T dt_mean = T(0);                  ///< running mean sample period (for gap detection)
-  T nis_acc = T(0), nis_mag = T(0);  ///< normalised innovation squared of the last updates
-  bool initialised = false;          ///< a first estimate exists
-  bool init_done = false;            ///< initialisation finished (still window found or wait expired)
-  bool mag_ref_fixed = false;        ///< m_n fixed (given, or estimated from the initial window)
-  bool q0_given = false;             ///< orientation was set explicitly
-  T q0_sigma = T(0.2);               ///< rad, initial std of an explicitly given orientation
-  // initial-window accumulation
-  T init_time = T(0);  ///< time since the first sample
-  T win_time = T(0);   ///< duration of the current still candidate window
-  Vec3<T> win_gyr = Vec3<T>::Zero(), win_acc = Vec3<T>::Zero(), win_mag = Vec3<T>::Zero();
-  Vec3<T> win_acc_first = Vec3<T>::Zero();
-  long win_n = 0, win_mag_n = 0;
-  T ref_norm_sum = T(0), ref_dip_sum = T(0);  ///< running sums for m_n when starting in motion
-  long ref_n = 0;
-  T mag_bad_time = T(0);      ///< s the field has been off its reference without interruption
-  T lp_mag_norm = T(0);       ///< low-passed |m - x_m| (1 s), for re-acceptance
-  T lp_mag_dip_sin = T(0);    ///< low-passed sin(dip) (1 s), for re-acceptance
-  T mag_ok_time = T(1e9);     ///< s since the field was last off its reference
-  T heading_off_time = T(0);  ///< s the heading has been far off the field's (re-acquisition)
-  // rest detection
-  T rest_time = T(0);
-  Vec3<T> rest_acc_ref = Vec3<T>::Zero();
-  Vec3<T> lp_gyr = Vec3<T>::Zero(), lp_acc = Vec3<T>::Zero();  ///< low-passed samples (still tests)
+  // --- derived outputs of the last sample ---
+  Vec3<T> rate_body = Vec3<T>::Zero();     ///< ω, eq. (21)
+  Vec3<T> lin_acc_body = Vec3<T>::Zero();  ///< a, eq. (23), gravity removed
+  Vec3<T> field_body = Vec3<T>::Zero();    ///< m, eq. (25)
+  T nis_acc = T(0), nis_mag = T(0);        ///< normalised innovation squared of the last updates
+  // --- timing ---
+  Vec3<T> last_gyr = Vec3<T>::Zero();      ///< the last admitted gyroscope sample (gap integration)
+  T last_dt = T(0);                        ///< s, dt of the last admitted sample
+  T pending_dt = T(0);                     ///< s of rejected samples, added to the next admitted one
+  T acc_dt = T(0), mag_dt = T(0);          ///< s since the last present accelerometer / magnetometer sample
+  T acc_period = T(0), mag_period = T(0);  ///< s, running-mean periods of the two sensors (0: none yet)
+  // --- initialisation ---
+  bool initialised = false;    ///< a first estimate exists
+  bool init_done = false;      ///< initialisation finished (still window found or wait expired)
+  bool mag_ref_fixed = false;  ///< m_n fixed (given, or estimated from the initial window)
+  bool q0_given = false;       ///< orientation was set explicitly
+  T q0_sigma = T(0.2);         ///< rad, initial std of an explicitly given orientation
+  Ekf21InitWindow<T> init;
+  // --- detectors ---
+  Ekf21MagGate<T> mag_gate;
+  Ekf21RestDetector<T> rest;
   Vec3<T> lp_acc_earth = Vec3<T>::Zero();  ///< low-passed specific force, ENU (acc_lowpass_tau); 0 = unset
-  bool lp_started = false;
+  T tilt_off_time = T(0);                  ///< s the tilt has been far off the low-passed specific force
+  Vec3<T> tilt_onset_bias_gyr = Vec3<T>::Zero();  ///< x_g when the tilt went off (restored on re-acquisition)
+  // --- counters ---
   std::uint32_t flags = 0;    ///< flags of the last sample
   std::uint64_t samples = 0;  ///< samples processed (including rejected)
-  T tilt_off_time = T(0);     ///< s the tilt has been far off the low-passed specific force
-  Vec3<T> tilt_onset_bias_gyr = Vec3<T>::Zero();  ///< x_g when the tilt went off (restored on re-acquisition)
   /// Running counts of samples by what happened (Ekf21Diagnostics); kept across automatic
   /// re-initialisations, cleared by reset().
   struct Counts {
     std::uint64_t rejected = 0, reinitialised = 0, still = 0, mag_disturbed = 0, acc_disturbed = 0,
-                  gyr_saturated = 0, gap = 0;
+                  gyr_saturated = 0, gap = 0, not_positive_definite = 0;
   } counts;
 };
 
@@ -178,7 +222,8 @@ struct Ekf21Diagnostics {
   T nis_acc = T(0), nis_mag = T(0);  ///< normalised innovation squared of the last acc / mag update
   std::uint64_t samples = 0;         ///< samples since reset(), rejected ones included
   std::uint64_t rejected_samples = 0, reinitialisations = 0, still_samples = 0, mag_disturbed_samples = 0,
-                acc_disturbed_samples = 0, gyr_saturated_samples = 0, gap_samples = 0;  ///< counts
+                acc_disturbed_samples = 0, gyr_saturated_samples = 0, gap_samples = 0,
+                skipped_updates = 0;  ///< counts
 };
 
 /// Input of the batch call: N samples as contiguous row-major (N×3) arrays.
@@ -271,10 +316,33 @@ class Ekf21 {
   static Mat3<T> jacobianRefEta(const QuatT& q_earth_body, const Vec3T& r_earth);
 
  private:
+  /// Physical limits that are no tuning: a field above 10 mT is no geomagnetic reading (the earth's
+  /// is 25–65 µT; consumer magnetometers saturate below 5 mT).
+  static constexpr double kMaxFieldNorm = 1e4;  ///< µT
+  /// A single sample used as the gravity direction for the provisional first estimate must lie
+  /// within these multiples of g.
+  static constexpr double kInitAccMinG = 0.5, kInitAccMaxG = 5.0;
+  static constexpr double kDtMeanGain = 0.01;  ///< gain of the running mean of dt (≈ 100 samples)
+  static constexpr double kGyrRangeFraction =
+      0.999;                                     ///< a reading at this fraction of gyr_range is saturated
+  static constexpr double kMagLowpassTau = 1.0;  ///< s, low-pass of the field for re-acceptance
+  static constexpr double kChi2Quantile99Dof3 = 11.345;  ///< χ²₃ 99 % quantile
+
+  /// A sample as admitted by the first stage of step().
+  struct SampleIn {
+    Vec3T gyr, acc, mag;
+    Vec3T gyr_integrated;            ///< rate integrated over a long gap (mean of the two ends)
+    T dt = T(0);                     ///< s, including the time of rejected samples before it
+    T dt_acc = T(0), dt_mag = T(0);  ///< s since the sensor's previous present sample
+    bool acc_present = false;        ///< finite and non-zero
+    bool mag_present = false;        ///< finite, non-zero, below kMaxFieldNorm
+    bool long_gap = false;           ///< dt > max_dt
+  };
   struct Coeffs {
     T gyr_n2, gyr_sat_n2, gyr_rw2, acc_n2, acc_rw2, mag_n2, mag_rw2, ref_rw2, rest_n2;
     T gravity, gamma_scale, inv_gamma_scale, gate, cos_heading_reset, cos_tilt_reset, mag_norm_tol, dip_tol,
         rest_gyr, rest_acc;
+    T init_bias_bound;  ///< rad/s: the largest window-mean rate plausible as a bias (√χ²₃(99 %) σ₀)
   };
   /// Coefficients that depend on dt only (low-pass gains, measurement variances): recomputed when
   /// dt changes, so that a log at a constant rate pays no division for them per sample.
@@ -282,6 +350,7 @@ class Ekf21 {
     T dt = T(-1);                                       ///< the dt they were computed for (-1: none yet)
     T k_rest = T(0), k_acc_lp = T(0), k_mag_lp = T(0);  ///< dt / (τ + dt) of the three low-passes
     T r_acc = T(0), r_mag = T(0), r_rest = T(0);        ///< N² / dt of the three measurement updates
+    T lp_var_factor = T(0);  ///< k / (2 − k), k = k_rest: variance of low-passed white noise over the raw one
   };
   const DtCoeffs& dtCoeffs(T dt);
   void setup();
@@ -294,11 +363,20 @@ class Ekf21 {
   /// m_N, m_U for the magnetometer); all other columns are zero. Returns the NIS of the first step;
   /// sets *inflated when the second step acted.
   T measurementUpdate(const Vec3T& innovation, const detail::GainTerm<T>* terms, int n_terms, int bias_block,
-                      T r_var, bool* inflated);
+                      T r_var, bool* inflated, std::uint32_t* flags);
   void applyCorrection(const Eigen::Matrix<T, 14, 1>& dx);
-  void accumulateInit(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag, T dt);
-  void computeOutputs(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag);
+  void accumulateInit(const SampleIn& in);
+  void computeOutputs(const SampleIn& in);
+  /// One sample through the stages below, in this order.
   std::uint32_t step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt);
+  bool admit(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt, SampleIn* in, std::uint32_t* flags);
+  void handleGap(SampleIn* in, std::uint32_t* flags);
+  T sensorInterval(T elapsed, T* period, bool present) const;
+  bool initialiseFirst(const SampleIn& in, std::uint32_t* flags);
+  void lowpassStillTests(const SampleIn& in, T k);
+  void correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& dtc, std::uint32_t* flags);
+  void correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
+  void restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
   bool healthy(bool full) const;  ///< covariance finite (full: all of it), variances ≥ 0, state finite
   bool headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body, T dt);
   bool tiltReacquire(T dt);

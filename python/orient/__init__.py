@@ -36,6 +36,7 @@ from ._orient import (  # noqa: F401  (re-exported API)
     FLAG_ACC_SKIPPED,
     FLAG_MAG_INFLATED,
     FLAG_ACC_INFLATED,
+    FLAG_UPDATE_SKIPPED,
     exp_quat,
     log_quat,
     exp_rot,
@@ -78,6 +79,7 @@ FLAGS = {
     "acc_skipped": FLAG_ACC_SKIPPED,
     "mag_inflated": FLAG_MAG_INFLATED,
     "acc_inflated": FLAG_ACC_INFLATED,
+    "update_skipped": FLAG_UPDATE_SKIPPED,
 }
 
 

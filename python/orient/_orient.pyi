@@ -36,6 +36,7 @@ FLAG_NO_MAG: int
 FLAG_ACC_SKIPPED: int
 FLAG_MAG_INFLATED: int
 FLAG_ACC_INFLATED: int
+FLAG_UPDATE_SKIPPED: int
 
 class Ekf21State:
     """Opaque snapshot of an Ekf21 state (get_state() / set_state())."""

@@ -245,16 +245,18 @@ def test_nan_samples_are_flagged_not_fatal(arrays):
     mag[150:] = np.nan
     r = orient.Ekf21(rate=100).update_batch(gyr, acc, mag)
     assert r["flags"][50] & orient.FLAG_REJECTED
-    assert r["flags"][120] & orient.FLAG_REJECTED
+    # a non-finite accelerometer or magnetometer skips only that sensor's correction
+    assert r["flags"][120] & orient.FLAG_ACC_SKIPPED and not r["flags"][120] & orient.FLAG_REJECTED
+    assert r["flags"][160] & orient.FLAG_NO_MAG and not r["flags"][160] & orient.FLAG_REJECTED
     assert not r["flags"][49] & orient.FLAG_REJECTED
     assert np.array_equal(r["quat"][50], r["quat"][49])  # state untouched by the rejected sample
     assert np.all(np.isfinite(r["quat"])) and np.all(np.isfinite(r["bias_gyr"]))
     assert "rejected" in orient.flag_names(r["flags"][50])
-    # the diagnostics count the two rejected samples (and the NaN fields skip the magnetometer)
+    # the diagnostics count the one rejected sample (the NaN fields skip the magnetometer only)
     f = orient.Ekf21(rate=100)
     f.update_batch(gyr, acc, mag)
     d = f.diagnostics
-    assert d["rejected_samples"] == 2 + (len(gyr) - 150)
+    assert d["rejected_samples"] == 1
     assert d["samples"] == len(gyr)
     assert d["rejected"] == bool(f.flags & orient.FLAG_REJECTED)
     # baselines keep a finite estimate too
