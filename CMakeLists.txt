@@ -76,6 +76,7 @@ endif()
 # ---- install + exported CMake package --------------------------------------------------------
 include(CMakePackageConfigHelpers)
 install(DIRECTORY include/orient DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${PROJECT_BINARY_DIR}/include/orient/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/orient)
 install(TARGETS orient orient_warnings EXPORT orientTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -5,10 +5,12 @@
 #include <CLI/CLI.hpp>
 #include <exception>
 #include <iostream>
+#include <string>
 
 #include "analysis_cli.hpp"
 #include "cli_common.hpp"
 #include "orient/io.hpp"
+#include "orient/version.hpp"
 
 namespace orient::cli {
 void registerEval(CLI::App& app);
@@ -22,7 +24,7 @@ int main(int argc, char** argv) {
       "unless --frame ned). See docs/cli.md.",
       "orient"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "orient 0.1.0");
+  app.set_version_flag("--version", std::string("orient ") + orient::kVersion);
   app.footer("Exit codes: 0 success, 2 usage error, 3 bad input data, 4 I/O error, 1 other failure.");
 
   // ---- subcommands: one line each ----

@@ -21,7 +21,11 @@ add_library(orient SHARED
 add_library(orient::orient ALIAS orient)
 set_target_properties(orient PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
                                         OUTPUT_NAME orient)
+# orient/version.hpp: the version of project() in the top-level CMakeLists.txt, generated into the
+# build tree (and installed next to the other headers).
+configure_file(${PROJECT_SOURCE_DIR}/cmake/version.hpp.in ${PROJECT_BINARY_DIR}/include/orient/version.hpp @ONLY)
 target_include_directories(orient PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+                                         $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
                                          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(orient PUBLIC Eigen3::Eigen
                              PRIVATE $<BUILD_INTERFACE:orient_warnings> $<BUILD_INTERFACE:PkgConfig::FFTW3>

@@ -12,6 +12,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "orient/errors.hpp"
+
 namespace orient {
 namespace {
 
@@ -47,7 +49,7 @@ class RealFft {
     if (!in_ || !out_) throw std::bad_alloc();
     std::lock_guard<std::mutex> lock(fftwPlannerMutex());
     plan_ = fftw_plan_dft_r2c_1d(static_cast<int>(n), in_.get(), out_.get(), FFTW_ESTIMATE);
-    if (!plan_) throw std::runtime_error("orient::welchPsd: FFTW could not create a plan");
+    if (!plan_) throw Error("orient::welchPsd: FFTW could not create a plan");
   }
   ~RealFft() {
     std::lock_guard<std::mutex> lock(fftwPlannerMutex());

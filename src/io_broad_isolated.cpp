@@ -317,7 +317,7 @@ BroadTrial parse(MemReader& r) {
       case Outcome::kDataError:
         throw DataError(file, message);
       case Outcome::kOther:
-        throw std::runtime_error(file + ": " + message);
+        throw Error(file + ": " + message);
       case Outcome::kOk:
         break;
     }

@@ -8,6 +8,8 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "orient/errors.hpp"
+
 namespace orient {
 
 namespace {
@@ -137,13 +139,12 @@ Rmse rmse(const ErrorSeries& series) {
 
 BroadTrials loadBroadTrials(const std::filesystem::path& trials_json) {
   std::ifstream in(trials_json);
-  if (!in) throw std::runtime_error("orient::loadBroadTrials: cannot open '" + trials_json.string() + "'");
+  if (!in) throw IoError(trials_json.string(), "cannot open the BROAD trials list");
   nlohmann::json j;
   try {
     in >> j;
   } catch (const nlohmann::json::exception& e) {
-    throw std::runtime_error("orient::loadBroadTrials: '" + trials_json.string() +
-                             "' is not valid JSON: " + e.what());
+    throw DataError(trials_json.string(), std::string("not valid JSON: ") + e.what());
   }
   BroadTrials out;
   try {
@@ -157,8 +158,7 @@ BroadTrials loadBroadTrials(const std::filesystem::path& trials_json) {
       for (const auto& g : trial.at("groups")) groups.push_back(g.get<std::string>());
     }
   } catch (const std::exception& e) {
-    throw std::runtime_error("orient::loadBroadTrials: '" + trials_json.string() +
-                             "' does not have the BROAD trials.json layout: " + e.what());
+    throw DataError(trials_json.string(), std::string("not the BROAD trials.json layout: ") + e.what());
   }
   return out;
 }

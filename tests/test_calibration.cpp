@@ -189,6 +189,15 @@ TEST(CalibrateMag, RefusesTooFewSamples) {
   } catch (const CalibrationError& e) {
     EXPECT_NE(std::string(e.what()).find("at least 50"), std::string::npos) << e.what();
   }
+  // A CalibrationError is one of orient's errors: unfit input data, exit code 3.
+  try {
+    (void)orient::calibrateMag(rec.mag_uT);
+    ADD_FAILURE() << "40 samples accepted";
+  } catch (const orient::Error& e) {
+    EXPECT_NE(dynamic_cast<const CalibrationError*>(&e), nullptr);
+    EXPECT_EQ(e.exit_code(), orient::kExitData);
+    EXPECT_EQ(orient::exitCodeFor(e), orient::kExitData);
+  }
 }
 
 TEST(CalibrateMag, RejectsMismatchedAccelerometer) {

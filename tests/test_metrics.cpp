@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "orient/errors.hpp"
 #include "orient/metrics.hpp"
 #include "orient/rotation.hpp"
 
@@ -210,13 +211,29 @@ TEST(Metrics, GroupAggregationOnSyntheticTrials) {
 }
 
 TEST(Metrics, TrialsJsonErrors) {
-  EXPECT_THROW((void)orient::loadBroadTrials("/nonexistent/dir/trials.json"), std::runtime_error);
+  // A missing file is an I/O error (exit code 4) naming the file.
+  try {
+    (void)orient::loadBroadTrials("/nonexistent/dir/trials.json");
+    ADD_FAILURE() << "no error for a missing trials.json";
+  } catch (const orient::IoError& e) {
+    EXPECT_EQ(e.file(), "/nonexistent/dir/trials.json");
+    EXPECT_EQ(orient::exitCodeFor(e), orient::kExitIo);
+  }
+  EXPECT_THROW((void)orient::groupMeans(std::filesystem::path("/nonexistent/dir/trials.json"), {}),
+               orient::IoError);
+  // Content that is not BROAD's trials.json is a data error (exit code 3) naming the file.
   const TempFile bad("orient_bad", "{ not json");
-  EXPECT_THROW((void)orient::loadBroadTrials(bad.path()), std::runtime_error);
   const TempFile wrong("orient_wrong", R"({"groups": {"a": 1}, "trials": {}})");
-  EXPECT_THROW((void)orient::loadBroadTrials(wrong.path()), std::runtime_error);
   const TempFile nogroups("orient_nogroups", R"({"groups": [{"name": "x"}], "trials": {"t": {}}})");
-  EXPECT_THROW((void)orient::loadBroadTrials(nogroups.path()), std::runtime_error);
+  for (const TempFile* f : {&bad, &wrong, &nogroups}) {
+    try {
+      (void)orient::loadBroadTrials(f->path());
+      ADD_FAILURE() << "no error for " << f->path();
+    } catch (const orient::DataError& e) {
+      EXPECT_EQ(e.file(), f->path().string());
+      EXPECT_EQ(orient::exitCodeFor(e), orient::kExitData);
+    }
+  }
 }
 
 TEST(Metrics, RealBroadTrialsJson) {

@@ -33,6 +33,7 @@
 #include <string>
 #include <vector>
 
+#include "orient/errors.hpp"
 #include "orient/rotation.hpp"
 
 namespace orient {
@@ -43,12 +44,7 @@ using Mat3d = Mat3<double>;
 /// Standard gravity (m/s²) used by the accelerometer calibration as the target norm.
 inline constexpr double kStandardGravity = 9.80665;
 
-/// Raised when a calibration cannot be computed (insufficient or degenerate data) or a calibration
-/// file is invalid. what() says what is wrong and, for files, names the file.
-class CalibrationError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+// CalibrationError (errors.hpp): a calibration cannot be computed or a calibration file is invalid.
 
 // ---- calibration data -----------------------------------------------------------------------------
 

@@ -78,8 +78,8 @@ struct BroadDataset {
 /// Read trials.json and every listed trial whose file exists (serially: the HDF5 reader is not
 /// thread-safe). @param only when not empty, read only trials whose name starts with one of these
 /// prefixes (e.g. "29" or "29_disturbed").
-/// @throws IoError if DIR/trials.json is missing; DataError/IoError from readBroad(); std::runtime_error
-/// from loadBroadTrials().
+/// @throws IoError if DIR/trials.json is missing or unreadable; DataError if it is not the BROAD
+/// layout; DataError/IoError from readBroad().
 [[nodiscard]] BroadDataset loadBroadDataset(const std::filesystem::path& dir,
                                             std::span<const std::string> only = {});
 

@@ -1,5 +1,5 @@
-// orient — input/output layer: typed errors with exit codes, a streaming CSV IMU reader, a BROAD
-// (HDF5) trial reader and fast CSV / JSON-lines row writers.
+// orient — input/output layer: a streaming CSV IMU reader, a BROAD (HDF5) trial reader and fast
+// CSV / JSON-lines row writers. The errors they throw (with their exit codes) are in errors.hpp.
 //
 // Units: everything returned by the readers is SI as used inside orient — time in s, angular rate in
 // rad/s, specific force in m/s², magnetic field in µT — all vectors in the sensor (body) frame.
@@ -19,75 +19,10 @@
 #include <string_view>
 #include <vector>
 
+#include "orient/errors.hpp"
 #include "orient/rotation.hpp"
 
 namespace orient {
-
-// ---- errors ---------------------------------------------------------------------------------------
-
-/// Process exit codes of the orient tools, by error class.
-inline constexpr int kExitOk = 0;
-inline constexpr int kExitFailure = 1;  ///< anything not classified below
-inline constexpr int kExitUsage = 2;    ///< bad command line / option value (UsageError)
-inline constexpr int kExitData = 3;     ///< input readable but its content is wrong (DataError)
-inline constexpr int kExitIo = 4;       ///< file missing, unreadable or not writable (IoError)
-
-/// Common base of orient's typed exceptions; exit_code() tells the CLI which exit status to use.
-class Error : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-  /// Exit status for this error class (kExitUsage, kExitData, kExitIo).
-  [[nodiscard]] virtual int exit_code() const noexcept { return kExitFailure; }
-};
-
-/// Bad option value (unit name, column mapping, ...). Exit code 2.
-class UsageError : public Error {
- public:
-  using Error::Error;
-  [[nodiscard]] int exit_code() const noexcept override { return kExitUsage; }
-};
-
-/// The input could be read but its content is not what was expected. Exit code 3.
-/// what() reads "FILE:LINE: column C (NAME): MESSAGE" (parts omitted when unknown).
-class DataError : public Error {
- public:
-  /// @param file display name of the input; @param line 1-based line number (0 = not applicable);
-  /// @param column 1-based field index (0 = not applicable); @param column_name header name ("" if
-  /// unknown); @param message what was expected / found.
-  DataError(std::string file, std::size_t line, std::size_t column, std::string column_name,
-            std::string message);
-  /// Convenience for errors that concern a whole file (no line / column).
-  DataError(std::string file, std::string message);
-  [[nodiscard]] int exit_code() const noexcept override { return kExitData; }
-  [[nodiscard]] const std::string& file() const noexcept { return file_; }
-  [[nodiscard]] std::size_t line() const noexcept { return line_; }
-  [[nodiscard]] std::size_t column() const noexcept { return column_; }
-  [[nodiscard]] const std::string& column_name() const noexcept { return column_name_; }
-  /// The message without the location prefix.
-  [[nodiscard]] const std::string& message() const noexcept { return message_; }
-
- private:
-  std::string file_;
-  std::size_t line_ = 0;
-  std::size_t column_ = 0;
-  std::string column_name_;
-  std::string message_;
-};
-
-/// A file is missing, is a directory, cannot be opened, read or written. Exit code 4.
-/// what() reads "FILE: MESSAGE".
-class IoError : public Error {
- public:
-  IoError(std::string file, std::string message);
-  [[nodiscard]] int exit_code() const noexcept override { return kExitIo; }
-  [[nodiscard]] const std::string& file() const noexcept { return file_; }
-
- private:
-  std::string file_;
-};
-
-/// Exit status for any exception: Error::exit_code() for orient errors, kExitFailure otherwise.
-[[nodiscard]] int exitCodeFor(const std::exception& e) noexcept;
 
 // ---- samples and units ------------------------------------------------------------------------------
 

@@ -92,7 +92,8 @@ struct BroadTrials {
 };
 
 /// Read BROAD's `trials.json`: {"groups": [{"name": ...}, ...], "trials": {"<trial>": {"groups": [...]}}}.
-/// @throws std::runtime_error if the file cannot be opened or does not have this layout.
+/// @throws IoError (exit code 4) if the file cannot be opened; DataError (exit code 3) naming the file if
+/// it is not JSON or does not have this layout.
 [[nodiscard]] BroadTrials loadBroadTrials(const std::filesystem::path& trials_json);
 
 /// Mean of the per-trial RMSEs over the trials of one group.
@@ -113,7 +114,7 @@ struct GroupMean {
 [[nodiscard]] std::map<std::string, GroupMean> groupMeans(const BroadTrials& trials,
                                                           const std::map<std::string, Rmse>& per_trial);
 /// Same, reading the structure from BROAD's `trials.json`.
-/// @throws std::runtime_error as loadBroadTrials().
+/// @throws IoError / DataError as loadBroadTrials().
 [[nodiscard]] std::map<std::string, GroupMean> groupMeans(const std::filesystem::path& trials_json,
                                                           const std::map<std::string, Rmse>& per_trial);
 

@@ -16,6 +16,7 @@ place, GIL released). Readers: :func:`read_csv`, :func:`read_broad`. Metrics: :f
 """
 
 from ._orient import (  # noqa: F401  (re-exported API)
+    __version__,
     Ekf21,
     Ekf21State,
     Madgwick,
@@ -62,7 +63,6 @@ from ._orient import (  # noqa: F401  (re-exported API)
     welch_psd,
 )
 
-__version__ = "0.1.0"
 
 #: Flag name -> bit, as in the CLI's ``flags`` column.
 FLAGS = {

@@ -9,6 +9,8 @@ ArrayF = npt.NDArray[np.float64]
 ArrayLike = Union[npt.ArrayLike, Sequence[float]]
 ParamValue = Union[float, bool, str, None]
 
+__version__: str
+
 class Error(Exception):
     exit_code: int
 

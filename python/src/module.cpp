@@ -32,6 +32,7 @@
 #include "orient/params_io.hpp"
 #include "orient/rotation.hpp"
 #include "orient/simulate.hpp"
+#include "orient/version.hpp"
 
 namespace py = pybind11;
 using namespace pybind11::literals;
@@ -1036,6 +1037,7 @@ PYBIND11_MODULE(_orient, m) {
       "orient: IMU orientation estimation (AHRS). Quaternions [w x y z] Hamilton, sensor-to-earth; earth "
       "frame "
       "ENU by default; SI units (s, rad/s, m/s², µT).";
+  m.attr("__version__") = orient::kVersion;  // project(orient VERSION ...) in CMakeLists.txt
 
   // Exceptions: orient.Error, and UsageError/DataError (also ValueError), IoError (also OSError).
   g_error = makeExceptionType(m, "Error", py::make_tuple(py::handle(PyExc_Exception)),
