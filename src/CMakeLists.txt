@@ -9,6 +9,7 @@ add_library(orient SHARED
   io_broad_isolated.cpp
   io_writer.cpp
   analysis.cpp
+  init.cpp
   madgwick.cpp
   mahony.cpp
   metrics.cpp
@@ -38,4 +39,4 @@ target_compile_features(orient PUBLIC cxx_std_20)
 # g++ keeps some std::sqrt as calls into libm (to set errno for a negative argument) instead of
 # one sqrtsd, on the chain of dependent operations from one sample to the next. The IEEE results
 # are the same.
-set_source_files_properties(ekf21.cpp madgwick.cpp mahony.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
+set_source_files_properties(ekf21.cpp init.cpp madgwick.cpp mahony.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

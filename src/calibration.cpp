@@ -511,6 +511,262 @@ Calibration loadCalibration(const std::string& path) {
 
 // ---- magnetometer ---------------------------------------------------------------------------------
 
+namespace {
+
+/// The magnetometer samples a fit works on, with the index of each in the input (to pair it with
+/// its accelerometer sample).
+struct MagPoints {
+  std::vector<Vec3d> pts;
+  std::vector<std::size_t> src;  ///< index into the input of each point
+  std::size_t n_nonfinite = 0;   ///< non-finite samples skipped (counted as rejected)
+};
+
+/// Even subsampling to at most opt.max_samples; non-finite samples are skipped.
+MagPoints subsampleFinite(const std::vector<Vec3d>& mag_uT, const MagCalibrationOptions& opt) {
+  const std::size_t n_in = mag_uT.size();
+  const std::size_t n_sel = std::min(n_in, std::max<std::size_t>(opt.max_samples, 1));
+  MagPoints mp;
+  mp.src.reserve(n_sel);
+  mp.pts.reserve(n_sel);
+  for (std::size_t k = 0; k < n_sel; ++k) {
+    const std::size_t i =
+        n_sel == n_in ? k : static_cast<std::size_t>((static_cast<unsigned long long>(k) * n_in) / n_sel);
+    if (!mag_uT[i].allFinite()) {
+      ++mp.n_nonfinite;
+      continue;
+    }
+    mp.src.push_back(i);
+    mp.pts.push_back(mag_uT[i]);
+  }
+  if (mp.pts.size() < opt.min_samples) {
+    throw CalibrationError("calibrateMag: only " + std::to_string(mp.pts.size()) +
+                           " usable magnetometer samples; at least " + std::to_string(opt.min_samples) +
+                           " are needed — record longer while turning the sensor through many orientations");
+  }
+  return mp;
+}
+
+/// The error for a recording whose field directions cover too little of the sphere; `why` adds
+/// which test failed.
+[[noreturn]] void refuseCoverage(const MagCalibrationOptions& opt, double fraction, double spread,
+                                 const std::string& why) {
+  throw CalibrationError(
+      "calibrateMag: the recording covers only " + num(100.0 * fraction, 0) + " % of orientations (" +
+      std::to_string(static_cast<int>(std::lround(fraction * kCells))) + " of " + std::to_string(kCells) +
+      " direction cells; direction spread " + num(spread, 3) + ", minimum " +
+      num(opt.min_direction_spread, 3) + ")" + why + "; turn the sensor through more orientations");
+}
+
+/// Thins out directions (seen from `centre`) the recording dwells in: cells of a 288-cell
+/// equal-area partition holding more than twice the mean count keep that many of their samples,
+/// evenly spread over their occurrences, so that they dominate neither the fit nor the residual
+/// scale.
+void balanceDirections(MagPoints* mp, const Vec3d& centre) {
+  constexpr int kFineBands = 12;
+  constexpr int kFineSectors = 24;
+  std::vector<Vec3d>& pts = mp->pts;
+  std::vector<int> cell(pts.size());
+  std::vector<std::size_t> count(kFineBands * kFineSectors, 0);
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const Vec3d d = (pts[i] - centre).normalized();
+    cell[i] = d.allFinite() ? sphereCell(d, kFineBands, kFineSectors) : 0;
+    ++count[static_cast<std::size_t>(cell[i])];
+  }
+  const auto occupied = static_cast<std::size_t>(
+      std::count_if(count.begin(), count.end(), [](std::size_t c) { return c > 0; }));
+  const std::size_t cap = std::max<std::size_t>(2 * pts.size() / std::max<std::size_t>(occupied, 1), 1);
+  std::vector<std::size_t> seen(count.size(), 0);
+  std::size_t w = 0;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const auto c = static_cast<std::size_t>(cell[i]);
+    const std::size_t j = seen[c]++;
+    if (count[c] > cap && ((j + 1) * cap) / count[c] == (j * cap) / count[c]) continue;
+    pts[w] = pts[i];
+    mp->src[w] = mp->src[i];
+    ++w;
+  }
+  pts.resize(w);
+  mp->src.resize(w);
+}
+
+/// Robust start: a sphere fit, refitted after balancing the directions when asked to.
+SphereFit robustSphere(MagPoints* mp, const MagCalibrationOptions& opt) {
+  SphereFit sphere = fitSphere(mp->pts);
+  if (!sphere.ok) refuseCoverage(opt, 0.0, 0.0, ": the samples do not determine a sphere");
+  if (!opt.balance_directions) return sphere;
+  balanceDirections(mp, sphere.centre);
+  sphere = fitSphere(mp->pts);
+  if (!sphere.ok) refuseCoverage(opt, 0.0, 0.0, ": the samples do not determine a sphere");
+  return sphere;
+}
+
+/// Flags of the residuals within ±thr.
+std::vector<char> within(const std::vector<double>& r, double thr) {
+  std::vector<char> keep(r.size());
+  for (std::size_t i = 0; i < r.size(); ++i) keep[i] = std::abs(r[i]) <= thr;
+  return keep;
+}
+
+/// The points whose flag is set.
+std::vector<Vec3d> gather(const std::vector<Vec3d>& pts, const std::vector<char>& keep) {
+  std::vector<Vec3d> out;
+  out.reserve(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    if (keep[i]) out.push_back(pts[i]);
+  return out;
+}
+
+/// Degeneracy before any ellipsoid fit: too few samples agree with the sphere, or the samples lie
+/// (nearly) in one plane and determine no ellipsoid.
+void checkDetermined(const std::vector<Vec3d>& in_pts, std::size_t n_pts, const Vec3d& centre,
+                     const MagCalibrationOptions& opt) {
+  const double raw_spread = covEigenRatio(in_pts);
+  if (in_pts.size() < opt.min_samples) {
+    throw CalibrationError("calibrateMag: only " + std::to_string(in_pts.size()) + " of " +
+                           std::to_string(n_pts) +
+                           " samples agree with a sphere; the field is not homogeneous (magnetic "
+                           "disturbance?) — record again away from iron and magnets");
+  }
+  if (raw_spread < opt.min_direction_spread) {
+    const Coverage c = directionCoverage(in_pts, centre, Mat3d::Identity());
+    refuseCoverage(opt, c.fraction(), raw_spread,
+                   ": the field directions lie nearly in one plane, e.g. a rotation about a single axis");
+  }
+}
+
+/// A magnetometer model: corrected = m · (raw − offset), of mean norm `field`.
+struct MagModel {
+  Vec3d offset = Vec3d::Zero();
+  Mat3d m = Mat3d::Identity();
+  double field = 0.0;
+};
+
+/// Ellipsoid fit of the inliers refined on the geometric residual, scaled so that M preserves the
+/// mean field norm B = mean |m − c|. Refuses an ellipsoid that is not positive definite or too
+/// elongated (`sphere_centre` only serves the coverage figure of the message).
+MagModel fitModel(const std::vector<Vec3d>& in_pts, const Vec3d& sphere_centre,
+                  const MagCalibrationOptions& opt) {
+  const EllipsoidFit ell = fitEllipsoid(in_pts);
+  if (!ell.ok) {
+    const Coverage c = directionCoverage(in_pts, sphere_centre, Mat3d::Identity());
+    refuseCoverage(opt, c.fraction(), c.spread, ": the ellipsoid fit is not positive definite");
+  }
+  if (ell.axis_ratio > opt.max_axis_ratio) {
+    const Coverage c = directionCoverage(in_pts, ell.centre, ell.m_unit);
+    refuseCoverage(opt, c.fraction(), c.spread,
+                   ": the fitted ellipsoid is implausible (axis ratio " + num(ell.axis_ratio, 2) + " > " +
+                       num(opt.max_axis_ratio, 2) + ")");
+  }
+  double r0 = 0.0;
+  for (const Vec3d& p : in_pts) r0 += (p - ell.centre).norm();
+  r0 /= static_cast<double>(in_pts.size());
+  const NormFit nf = refineNormFit(in_pts, ell.centre, r0 * ell.m_unit, r0, true, 50);
+  double b = 0.0;
+  for (const Vec3d& p : in_pts) b += (p - nf.offset).norm();
+  b /= static_cast<double>(in_pts.size());
+  return MagModel{nf.offset, nf.matrix * (b / r0), b};
+}
+
+/// The model and the samples it was fitted to.
+struct MagFit {
+  MagModel model;
+  std::vector<char> inlier;   ///< per point: used by the final fit
+  std::vector<Vec3d> in_pts;  ///< the points used
+  int iterations = 0;         ///< fits performed
+};
+
+/// Ellipsoid fit iterated with MAD-based outlier rejection, starting from the inliers of the
+/// sphere; stops when the inlier set no longer changes or after opt.max_outlier_iterations fits.
+MagFit fitRejectingOutliers(const std::vector<Vec3d>& pts, const SphereFit& sphere,
+                            const MagCalibrationOptions& opt) {
+  MagFit fit;
+  std::vector<double> r_all(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) r_all[i] = (pts[i] - sphere.centre).norm() - sphere.radius;
+  fit.inlier = within(r_all, opt.outlier_k * std::max(madSigma(r_all), opt.outlier_floor * sphere.radius));
+  fit.in_pts = gather(pts, fit.inlier);
+  checkDetermined(fit.in_pts, pts.size(), sphere.centre, opt);
+  fit.model = MagModel{sphere.centre, Mat3d::Identity(), sphere.radius};
+  for (int it = 0; it < std::max(1, opt.max_outlier_iterations); ++it) {
+    fit.iterations = it + 1;
+    fit.model = fitModel(fit.in_pts, sphere.centre, opt);
+    const MagModel& md = fit.model;
+    for (std::size_t i = 0; i < pts.size(); ++i) r_all[i] = (md.m * (pts[i] - md.offset)).norm() - md.field;
+    std::vector<double> r_in;
+    r_in.reserve(fit.in_pts.size());
+    for (std::size_t i = 0; i < pts.size(); ++i)
+      if (fit.inlier[i]) r_in.push_back(r_all[i]);
+    const std::vector<char> next =
+        within(r_all, opt.outlier_k * std::max(madSigma(r_in), opt.outlier_floor * md.field));
+    if (next == fit.inlier || it + 1 >= opt.max_outlier_iterations) break;
+    if (static_cast<std::size_t>(std::count(next.begin(), next.end(), 1)) < opt.min_samples) {
+      throw CalibrationError("calibrateMag: fewer than " + std::to_string(opt.min_samples) +
+                             " samples remain after outlier rejection; the field is not homogeneous "
+                             "(magnetic disturbance?) — record again away from iron and magnets");
+    }
+    fit.inlier = next;
+    fit.in_pts = gather(pts, fit.inlier);
+  }
+  return fit;
+}
+
+/// Coverage of the corrected directions. A poorly determined ellipsoid can spread a small patch of
+/// directions over much of the sphere, so the directions seen from the centre of a plain sphere fit
+/// (4 parameters, far better determined) must show the coverage too: the smaller of both views.
+/// For a recording that does cover the sphere, both agree (seen from any interior point, a closed
+/// surface covers every direction).
+Coverage correctedCoverage(const std::vector<Vec3d>& in_pts, const MagModel& model) {
+  Coverage cov = directionCoverage(in_pts, model.offset, model.m);
+  if (const SphereFit sph = fitSphere(in_pts); sph.ok) {
+    const Coverage cs = directionCoverage(in_pts, sph.centre, Mat3d::Identity());
+    cov.cells_hit = std::min(cov.cells_hit, cs.cells_hit);
+    cov.spread = std::min(cov.spread, cs.spread);
+  }
+  return cov;
+}
+
+/// The calibration of a fit with its figures (residual RMS, coverage, samples used and rejected).
+MagCalibration calibrationOf(const MagFit& fit, const MagPoints& mp, const Coverage& cov) {
+  MagCalibration cal;
+  cal.offset_uT = fit.model.offset;
+  cal.matrix = 0.5 * (fit.model.m + fit.model.m.transpose());
+  cal.field_norm_uT = fit.model.field;
+  double ss = 0.0;
+  for (const Vec3d& p : fit.in_pts) {
+    const double r = (cal.matrix * (p - cal.offset_uT)).norm() - cal.field_norm_uT;
+    ss += r * r;
+  }
+  cal.residual_rms_uT = std::sqrt(ss / static_cast<double>(fit.in_pts.size()));
+  cal.coverage = cov.fraction();
+  cal.n_used = fit.in_pts.size();
+  cal.n_rejected = mp.pts.size() - fit.in_pts.size() + mp.n_nonfinite;
+  return cal;
+}
+
+/// Dip: mean angle of the corrected field below the horizontal plane, "up" from the accelerometer,
+/// over the inliers whose |acc| is within opt.dip_acc_tolerance of g. Sets res->n_dip_samples, and
+/// res->calibration.dip_deg when there are at least opt.min_dip_samples of them.
+void estimateDip(const MagPoints& mp, const std::vector<char>& inlier, const std::vector<Vec3d>& acc_ms2,
+                 const MagCalibrationOptions& opt, MagCalibrationResult* res) {
+  MagCalibration& cal = res->calibration;
+  double sum = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < mp.pts.size(); ++i) {
+    if (!inlier[i]) continue;
+    const Vec3d& a = acc_ms2[mp.src[i]];
+    const double an = a.norm();
+    if (!std::isfinite(an) || std::abs(an - opt.gravity_ms2) > opt.dip_acc_tolerance * opt.gravity_ms2)
+      continue;
+    const Vec3d h = cal.apply(mp.pts[i]);
+    const double s = std::clamp(h.dot(a) / (h.norm() * an), -1.0, 1.0);
+    sum += -std::asin(s);
+    ++n;
+  }
+  res->n_dip_samples = n;
+  if (n >= std::max<std::size_t>(opt.min_dip_samples, 1)) cal.dip_deg = rad2deg(sum / static_cast<double>(n));
+}
+
+}  // namespace
+
 MagCalibrationResult calibrateMag(const std::vector<Vec3d>& mag_uT, const std::vector<Vec3d>* acc_ms2,
                                   const MagCalibrationOptions& opt) {
   if (acc_ms2 != nullptr && acc_ms2->size() != mag_uT.size()) {
@@ -521,205 +777,19 @@ MagCalibrationResult calibrateMag(const std::vector<Vec3d>& mag_uT, const std::v
   MagCalibrationResult res;
   res.n_input = mag_uT.size();
   res.cells_total = kCells;
-
-  // 1. Even subsampling; non-finite samples are skipped (and counted as rejected).
-  const std::size_t n_in = mag_uT.size();
-  const std::size_t n_sel = std::min(n_in, std::max<std::size_t>(opt.max_samples, 1));
-  std::vector<std::size_t> src;  // index into mag_uT of each point
-  std::vector<Vec3d> pts;
-  src.reserve(n_sel);
-  pts.reserve(n_sel);
-  std::size_t n_nonfinite = 0;
-  for (std::size_t k = 0; k < n_sel; ++k) {
-    const std::size_t i =
-        n_sel == n_in ? k : static_cast<std::size_t>((static_cast<unsigned long long>(k) * n_in) / n_sel);
-    if (!mag_uT[i].allFinite()) {
-      ++n_nonfinite;
-      continue;
-    }
-    src.push_back(i);
-    pts.push_back(mag_uT[i]);
-  }
-  if (pts.size() < opt.min_samples) {
-    throw CalibrationError("calibrateMag: only " + std::to_string(pts.size()) +
-                           " usable magnetometer samples; at least " + std::to_string(opt.min_samples) +
-                           " are needed — record longer while turning the sensor through many orientations");
-  }
-
-  const auto refuse = [&](double fraction, double spread, const std::string& why) {
-    throw CalibrationError(
-        "calibrateMag: the recording covers only " + num(100.0 * fraction, 0) + " % of orientations (" +
-        std::to_string(static_cast<int>(std::lround(fraction * kCells))) + " of " + std::to_string(kCells) +
-        " direction cells; direction spread " + num(spread, 3) + ", minimum " +
-        num(opt.min_direction_spread, 3) + ")" + why + "; turn the sensor through more orientations");
-  };
-
-  // 2. Robust start: sphere fit and a first rejection of gross outliers.
-  SphereFit sphere = fitSphere(pts);
-  if (!sphere.ok) refuse(0.0, 0.0, ": the samples do not determine a sphere");
-  if (opt.balance_directions) {
-    // Thin out directions the recording dwells in (cells of a 288-cell equal-area partition holding
-    // more than twice the mean count), so that they dominate neither the fit nor the residual scale.
-    constexpr int kFineBands = 12;
-    constexpr int kFineSectors = 24;
-    std::vector<int> cell(pts.size());
-    std::vector<std::size_t> count(kFineBands * kFineSectors, 0);
-    for (std::size_t i = 0; i < pts.size(); ++i) {
-      const Vec3d d = (pts[i] - sphere.centre).normalized();
-      cell[i] = d.allFinite() ? sphereCell(d, kFineBands, kFineSectors) : 0;
-      ++count[static_cast<std::size_t>(cell[i])];
-    }
-    const auto occupied = static_cast<std::size_t>(
-        std::count_if(count.begin(), count.end(), [](std::size_t c) { return c > 0; }));
-    const std::size_t cap = std::max<std::size_t>(2 * pts.size() / std::max<std::size_t>(occupied, 1), 1);
-    std::vector<std::size_t> seen(count.size(), 0);
-    std::size_t w = 0;
-    for (std::size_t i = 0; i < pts.size(); ++i) {
-      const auto c = static_cast<std::size_t>(cell[i]);
-      const std::size_t j = seen[c]++;
-      // Keep `cap` of the cell's samples, evenly spread over its occurrences.
-      if (count[c] > cap && ((j + 1) * cap) / count[c] == (j * cap) / count[c]) continue;
-      pts[w] = pts[i];
-      src[w] = src[i];
-      ++w;
-    }
-    pts.resize(w);
-    src.resize(w);
-    sphere = fitSphere(pts);
-    if (!sphere.ok) refuse(0.0, 0.0, ": the samples do not determine a sphere");
-  }
-  res.n_considered = pts.size() + n_nonfinite;
-  std::vector<double> r_all(pts.size());
-  const auto select = [&](double thr) {
-    std::vector<char> keep(pts.size());
-    for (std::size_t i = 0; i < pts.size(); ++i) keep[i] = std::abs(r_all[i]) <= thr;
-    return keep;
-  };
-  for (std::size_t i = 0; i < pts.size(); ++i) r_all[i] = (pts[i] - sphere.centre).norm() - sphere.radius;
-  std::vector<char> inlier =
-      select(opt.outlier_k * std::max(madSigma(r_all), opt.outlier_floor * sphere.radius));
-  const auto gather = [&](const std::vector<char>& keep) {
-    std::vector<Vec3d> out;
-    out.reserve(pts.size());
-    for (std::size_t i = 0; i < pts.size(); ++i)
-      if (keep[i]) out.push_back(pts[i]);
-    return out;
-  };
-  std::vector<Vec3d> in_pts = gather(inlier);
-
-  // 3. Degeneracy before any ellipsoid fit: samples (nearly) in one plane determine no ellipsoid.
-  {
-    const double raw_spread = covEigenRatio(in_pts);
-    if (in_pts.size() < opt.min_samples) {
-      throw CalibrationError("calibrateMag: only " + std::to_string(in_pts.size()) + " of " +
-                             std::to_string(pts.size()) +
-                             " samples agree with a sphere; the field is not homogeneous (magnetic "
-                             "disturbance?) — record again away from iron and magnets");
-    }
-    if (raw_spread < opt.min_direction_spread) {
-      const Coverage c = directionCoverage(in_pts, sphere.centre, Mat3d::Identity());
-      refuse(c.fraction(), raw_spread,
-             ": the field directions lie nearly in one plane, e.g. a rotation about a single axis");
-    }
-  }
-
-  // 4. Ellipsoid fit + geometric refinement, iterated with MAD-based outlier rejection.
-  Vec3d offset = sphere.centre;
-  Mat3d m = Mat3d::Identity();
-  double field = sphere.radius;
-  for (int it = 0; it < std::max(1, opt.max_outlier_iterations); ++it) {
-    res.iterations = it + 1;
-    const EllipsoidFit ell = fitEllipsoid(in_pts);
-    if (!ell.ok) {
-      const Coverage c = directionCoverage(in_pts, sphere.centre, Mat3d::Identity());
-      refuse(c.fraction(), c.spread, ": the ellipsoid fit is not positive definite");
-    }
-    if (ell.axis_ratio > opt.max_axis_ratio) {
-      const Coverage c = directionCoverage(in_pts, ell.centre, ell.m_unit);
-      refuse(c.fraction(), c.spread,
-             ": the fitted ellipsoid is implausible (axis ratio " + num(ell.axis_ratio, 2) + " > " +
-                 num(opt.max_axis_ratio, 2) + ")");
-    }
-    double r0 = 0.0;
-    for (const Vec3d& p : in_pts) r0 += (p - ell.centre).norm();
-    r0 /= static_cast<double>(in_pts.size());
-    const NormFit nf = refineNormFit(in_pts, ell.centre, r0 * ell.m_unit, r0, true, 50);
-    // Scale so that M preserves the mean field norm: B = mean |m − c|.
-    double b = 0.0;
-    for (const Vec3d& p : in_pts) b += (p - nf.offset).norm();
-    b /= static_cast<double>(in_pts.size());
-    offset = nf.offset;
-    m = nf.matrix * (b / r0);
-    field = b;
-
-    for (std::size_t i = 0; i < pts.size(); ++i) r_all[i] = (m * (pts[i] - offset)).norm() - field;
-    std::vector<double> r_in;
-    r_in.reserve(in_pts.size());
-    for (std::size_t i = 0; i < pts.size(); ++i)
-      if (inlier[i]) r_in.push_back(r_all[i]);
-    const std::vector<char> next =
-        select(opt.outlier_k * std::max(madSigma(r_in), opt.outlier_floor * field));
-    if (next == inlier || it + 1 >= opt.max_outlier_iterations) break;
-    if (static_cast<std::size_t>(std::count(next.begin(), next.end(), 1)) < opt.min_samples) {
-      throw CalibrationError("calibrateMag: fewer than " + std::to_string(opt.min_samples) +
-                             " samples remain after outlier rejection; the field is not homogeneous "
-                             "(magnetic disturbance?) — record again away from iron and magnets");
-    }
-    inlier = next;
-    in_pts = gather(inlier);
-  }
-
-  // 5. Coverage of the corrected directions. A poorly determined ellipsoid can spread a small patch
-  //    of directions over much of the sphere, so the directions seen from the centre of a plain
-  //    sphere fit (4 parameters, far better determined) must show the coverage too. For a recording
-  //    that does cover the sphere, both views agree (seen from any interior point, a closed surface
-  //    covers every direction).
-  Coverage cov = directionCoverage(in_pts, offset, m);
-  if (const SphereFit sph = fitSphere(in_pts); sph.ok) {
-    const Coverage cs = directionCoverage(in_pts, sph.centre, Mat3d::Identity());
-    cov.cells_hit = std::min(cov.cells_hit, cs.cells_hit);
-    cov.spread = std::min(cov.spread, cs.spread);
-  }
+  MagPoints mp = subsampleFinite(mag_uT, opt);
+  const SphereFit sphere = robustSphere(&mp, opt);
+  res.n_considered = mp.pts.size() + mp.n_nonfinite;
+  const MagFit fit = fitRejectingOutliers(mp.pts, sphere, opt);
+  res.iterations = fit.iterations;
+  const Coverage cov = correctedCoverage(fit.in_pts, fit.model);
   res.cells_hit = cov.cells_hit;
   res.direction_spread = cov.spread;
   if (cov.fraction() < opt.min_coverage || cov.spread < opt.min_direction_spread) {
-    refuse(cov.fraction(), cov.spread, "");
+    refuseCoverage(opt, cov.fraction(), cov.spread, "");
   }
-
-  // 6. Figures of the fit.
-  MagCalibration& cal = res.calibration;
-  cal.offset_uT = offset;
-  cal.matrix = 0.5 * (m + m.transpose());
-  cal.field_norm_uT = field;
-  double ss = 0.0;
-  for (const Vec3d& p : in_pts) {
-    const double r = (cal.matrix * (p - offset)).norm() - field;
-    ss += r * r;
-  }
-  cal.residual_rms_uT = std::sqrt(ss / static_cast<double>(in_pts.size()));
-  cal.coverage = cov.fraction();
-  cal.n_used = in_pts.size();
-  cal.n_rejected = pts.size() - in_pts.size() + n_nonfinite;
-
-  // 7. Dip: angle of the corrected field below the horizontal plane, "up" from the accelerometer.
-  if (acc_ms2 != nullptr) {
-    double sum = 0.0;
-    std::size_t n = 0;
-    for (std::size_t i = 0; i < pts.size(); ++i) {
-      if (!inlier[i]) continue;
-      const Vec3d& a = (*acc_ms2)[src[i]];
-      const double an = a.norm();
-      if (!std::isfinite(an) || std::abs(an - opt.gravity_ms2) > opt.dip_acc_tolerance * opt.gravity_ms2)
-        continue;
-      const Vec3d h = cal.apply(pts[i]);
-      const double s = std::clamp(h.dot(a) / (h.norm() * an), -1.0, 1.0);
-      sum += -std::asin(s);
-      ++n;
-    }
-    res.n_dip_samples = n;
-    if (n >= std::max<std::size_t>(opt.min_dip_samples, 1))
-      cal.dip_deg = rad2deg(sum / static_cast<double>(n));
-  }
+  res.calibration = calibrationOf(fit, mp, cov);
+  if (acc_ms2 != nullptr) estimateDip(mp, fit.inlier, *acc_ms2, opt, &res);
   return res;
 }
 

@@ -8,6 +8,7 @@
 #include <condition_variable>
 #include <cstdio>
 #include <fstream>
+#include <initializer_list>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -372,74 +373,123 @@ void writeErrorSeriesCsv(const TrialEvaluation& t, std::ostream& out) {
   }
 }
 
-OrientationSeries readOrientationCsv(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw IoError(path, std::filesystem::is_directory(path) ? "is a directory" : "cannot open file");
-  std::string line;
-  std::size_t lineno = 0;
+namespace {
+
+/// Strips a trailing '\r'; true when the line carries no data (blank after trimming spaces and
+/// quotes, or a '#' comment).
+bool skipLine(std::string& line) {
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  const std::string tl = trim(line);
+  return tl.empty() || tl[0] == '#';
+}
+
+/// Delimiter of a header line: ';' or tab when it occurs more often than ',' (and than the other),
+/// else ','.
+char detectDelimiter(const std::string& line) {
+  const auto nc = std::count(line.begin(), line.end(), ',');
+  const auto ns = std::count(line.begin(), line.end(), ';');
+  const auto nt = std::count(line.begin(), line.end(), '\t');
+  return (ns > nc && ns >= nt) ? ';' : (nt > nc && nt > ns ? '\t' : ',');
+}
+
+/// Where the columns of an orientation CSV are (-1 = absent), from its header row.
+struct OrientationColumns {
   std::vector<std::string> header;
   char delim = ',';
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    const std::string tl = trim(line);
-    if (tl.empty() || tl[0] == '#') continue;
-    const auto nc = std::count(line.begin(), line.end(), ',');
-    const auto ns = std::count(line.begin(), line.end(), ';');
-    const auto nt = std::count(line.begin(), line.end(), '\t');
-    delim = (ns > nc && ns >= nt) ? ';' : (nt > nc && nt > ns ? '\t' : ',');
-    header = splitLine(line, delim);
-    break;
-  }
-  if (header.empty()) throw DataError(path, "no header row");
-  auto find = [&](std::initializer_list<const char*> names) -> int {
+  int t = -1;
+  int movement = -1;
+  int q[4] = {-1, -1, -1, -1};  ///< qw, qx, qy, qz
+  int e[3] = {-1, -1, -1};      ///< roll, pitch, yaw [deg]
+  bool quat = false;            ///< all four quaternion columns present (preferred over Euler angles)
+
+  /// Index of the first header name (case-insensitive) among `names`, in the order given.
+  [[nodiscard]] int find(std::initializer_list<const char*> names) const {
     for (const char* n : names) {
       for (std::size_t i = 0; i < header.size(); ++i) {
         if (lower(header[i]) == n) return static_cast<int>(i);
       }
     }
     return -1;
-  };
-  const int it = find({"t", "time", "time_s"});
-  const int imv = find({"movement"});
-  int iq[4] = {find({"qw", "w"}), find({"qx", "x"}), find({"qy", "y"}), find({"qz", "z"})};
-  int ie[3] = {find({"roll_deg", "roll"}), find({"pitch_deg", "pitch"}), find({"yaw_deg", "yaw"})};
-  const bool quat = iq[0] >= 0 && iq[1] >= 0 && iq[2] >= 0 && iq[3] >= 0;
-  const bool euler = ie[0] >= 0 && ie[1] >= 0 && ie[2] >= 0;
-  if (!quat && !euler) {
+  }
+};
+
+/// Reads up to and including the header row (the first line with data) and locates the columns.
+OrientationColumns readOrientationHeader(std::istream& in, const std::string& path, std::size_t* lineno) {
+  OrientationColumns c;
+  std::string line;
+  while (std::getline(in, line)) {
+    ++*lineno;
+    if (skipLine(line)) continue;
+    c.delim = detectDelimiter(line);
+    c.header = splitLine(line, c.delim);
+    break;
+  }
+  if (c.header.empty()) throw DataError(path, "no header row");
+  c.t = c.find({"t", "time", "time_s"});
+  c.movement = c.find({"movement"});
+  c.q[0] = c.find({"qw", "w"});
+  c.q[1] = c.find({"qx", "x"});
+  c.q[2] = c.find({"qy", "y"});
+  c.q[3] = c.find({"qz", "z"});
+  c.e[0] = c.find({"roll_deg", "roll"});
+  c.e[1] = c.find({"pitch_deg", "pitch"});
+  c.e[2] = c.find({"yaw_deg", "yaw"});
+  c.quat = c.q[0] >= 0 && c.q[1] >= 0 && c.q[2] >= 0 && c.q[3] >= 0;
+  const bool euler = c.e[0] >= 0 && c.e[1] >= 0 && c.e[2] >= 0;
+  if (!c.quat && !euler) {
     throw DataError(
         path, 0, 0, "",
         "no orientation columns: expected qw,qx,qy,qz or roll_deg,pitch_deg,yaw_deg in the header");
   }
+  return c;
+}
+
+/// Value of column `i` of one data row (empty or "nan" = NaN); a missing field or one that is not
+/// a number is a DataError naming file, line and column.
+double fieldValue(const std::vector<std::string>& f, int i, const OrientationColumns& c,
+                  const std::string& path, std::size_t lineno) {
+  if (i < 0 || static_cast<std::size_t>(i) >= f.size()) {
+    throw DataError(path, lineno, static_cast<std::size_t>(i + 1), i >= 0 ? c.header[i] : "",
+                    "missing field");
+  }
+  return parseNumber(f[i], path, lineno, static_cast<std::size_t>(i + 1), c.header[i]);
+}
+
+/// Appends one data row: time and mask when present, the orientation (normalised quaternion, or
+/// from ZYX Euler angles in degrees; NaN when not finite).
+void appendOrientationRow(const std::vector<std::string>& f, const OrientationColumns& c,
+                          const std::string& path, std::size_t lineno, OrientationSeries* s) {
+  auto get = [&](int i) { return fieldValue(f, i, c, path, lineno); };
+  if (c.t >= 0) s->t.push_back(get(c.t));
+  if (c.movement >= 0) s->mask.push_back(get(c.movement) != 0.0 ? 1 : 0);
+  if (c.quat) {
+    Quat<double> q(get(c.q[0]), get(c.q[1]), get(c.q[2]), get(c.q[3]));
+    if (q.coeffs().allFinite() && q.norm() > 0) q.normalize();
+    s->q.push_back(q);
+    return;
+  }
+  const double d = std::numbers::pi / 180.0;
+  const double r = get(c.e[0]) * d, p = get(c.e[1]) * d, y = get(c.e[2]) * d;
+  if (std::isfinite(r) && std::isfinite(p) && std::isfinite(y)) {
+    s->q.push_back(eulerToQuat(r, p, y));
+  } else {
+    s->q.push_back(Quat<double>(kNaN, kNaN, kNaN, kNaN));
+  }
+}
+
+}  // namespace
+
+OrientationSeries readOrientationCsv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw IoError(path, std::filesystem::is_directory(path) ? "is a directory" : "cannot open file");
+  std::size_t lineno = 0;
+  const OrientationColumns cols = readOrientationHeader(in, path, &lineno);
   OrientationSeries s;
+  std::string line;
   while (std::getline(in, line)) {
     ++lineno;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    const std::string tl = trim(line);
-    if (tl.empty() || tl[0] == '#') continue;
-    const std::vector<std::string> f = splitLine(line, delim);
-    auto get = [&](int i) {
-      if (i < 0 || static_cast<std::size_t>(i) >= f.size()) {
-        throw DataError(path, lineno, static_cast<std::size_t>(i + 1), i >= 0 ? header[i] : "",
-                        "missing field");
-      }
-      return parseNumber(f[i], path, lineno, static_cast<std::size_t>(i + 1), header[i]);
-    };
-    if (it >= 0) s.t.push_back(get(it));
-    if (imv >= 0) s.mask.push_back(get(imv) != 0.0 ? 1 : 0);
-    if (quat) {
-      Quat<double> q(get(iq[0]), get(iq[1]), get(iq[2]), get(iq[3]));
-      if (q.coeffs().allFinite() && q.norm() > 0) q.normalize();
-      s.q.push_back(q);
-    } else {
-      const double d = std::numbers::pi / 180.0;
-      const double r = get(ie[0]) * d, p = get(ie[1]) * d, y = get(ie[2]) * d;
-      if (std::isfinite(r) && std::isfinite(p) && std::isfinite(y)) {
-        s.q.push_back(eulerToQuat(r, p, y));
-      } else {
-        s.q.push_back(Quat<double>(kNaN, kNaN, kNaN, kNaN));
-      }
-    }
+    if (skipLine(line)) continue;
+    appendOrientationRow(splitLine(line, cols.delim), cols, path, lineno, &s);
   }
   return s;
 }

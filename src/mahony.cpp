@@ -3,18 +3,11 @@
 
 #include <cmath>
 
-#include "orient/madgwick.hpp"  // accMagQuat (TRIAD initialisation)
+#include "baseline_detail.hpp"
 
 namespace orient {
 
-namespace {
-
-template <typename T>
-bool usable(const Vec3<T>& x) {
-  return x.allFinite() && x.squaredNorm() > T(0);
-}
-
-}  // namespace
+using detail::usable;
 
 template <typename T>
 Mahony<T>::Mahony(const MahonyParams& params) : params_(params) {}
@@ -34,25 +27,13 @@ void Mahony<T>::reset() {
 
 template <typename T>
 void Mahony<T>::update(const Vec3<T>& gyr_body, const Vec3<T>& acc_body, const Vec3<T>& mag_body, T dt) {
-  if (!initialised_) {
-    if (const auto q0 = accMagQuat(acc_body, mag_body)) {
-      q_ = *q0;
-      initialised_ = true;
-      return;  // the first sample defines the orientation at its own time instant
-    }
-  }
+  if (detail::initialiseByTriad(acc_body, mag_body, &q_, &initialised_)) return;
   step(gyr_body, acc_body, &mag_body, dt);
 }
 
 template <typename T>
 void Mahony<T>::update(const Vec3<T>& gyr_body, const Vec3<T>& acc_body, T dt) {
-  if (!initialised_) {
-    if (const auto q0 = accMagQuat(acc_body, Vec3<T>::Zero().eval())) {
-      q_ = *q0;
-      initialised_ = true;
-      return;
-    }
-  }
+  if (detail::initialiseByTriad(acc_body, Vec3<T>::Zero().eval(), &q_, &initialised_)) return;
   step(gyr_body, acc_body, nullptr, dt);
 }
 

@@ -10,6 +10,7 @@
 
 #include "orient/calibration.hpp"
 #include "orient/io.hpp"
+#include "support.hpp"
 
 namespace {
 
@@ -349,24 +350,7 @@ TEST(CalibrateAcc, RejectsMismatchedInputs) {
 
 // ---- JSON -----------------------------------------------------------------------------------------
 
-class TempDir {
- public:
-  TempDir() {
-    path_ = std::filesystem::temp_directory_path() /
-            ("orient_test_calibration_" + std::to_string(std::random_device{}()));
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  [[nodiscard]] std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  std::filesystem::path path_;
-};
+using orient::test::TempDir;
 
 Calibration sampleCalibration() {
   Calibration cal;

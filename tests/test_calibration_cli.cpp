@@ -1,21 +1,19 @@
 // Tests of `orient calibrate mag|acc` and `orient run --calibration`: run the built binary
 // (ORIENT_CLI_PATH) on recordings simulated and written by the test.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "orient/calibration.hpp"
 #include "orient/metrics.hpp"
 #include "orient/simulate.hpp"
+#include "support.hpp"
 
 namespace {
 
@@ -33,24 +31,11 @@ Mat3d softIron() {
 }
 const Vec3d kHardIron(15.0, -10.0, 25.0);  // µT
 
-struct Result {
-  int code = -1;
-  std::string output;  ///< stdout and stderr
-};
+using Result = orient::test::ProcessResult;
 
-/// Runs `orient ARGS` through the shell, capturing both output streams.
+/// Runs `orient ARGS`, capturing both output streams (scratch files in `dir`).
 Result runCli(const std::string& args, const fs::path& dir) {
-  const fs::path log = dir / "cli_output.txt";
-  const std::string cmd =
-      std::string("\"") + ORIENT_CLI_PATH + "\" " + args + " > \"" + log.string() + "\" 2>&1";
-  const int status = std::system(cmd.c_str());
-  Result r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream in(log);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  r.output = ss.str();
-  return r;
+  return orient::test::runProgram(ORIENT_CLI_PATH, args, dir);
 }
 
 class CalibrateCli : public ::testing::Test {
@@ -132,10 +117,10 @@ double headingRmseSecondHalf(const std::vector<Quatd>& est, const orient::SimRes
 TEST_F(CalibrateCli, MagFitWrittenAndLoadable) {
   distortedRecording(path("rec.csv"));
   const Result r = runCli("calibrate mag " + path("rec.csv") + " -o " + path("cal.json"), dir_);
-  ASSERT_EQ(r.code, 0) << r.output;
-  EXPECT_NE(r.output.find("hard-iron offset"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("coverage"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("dip:"), std::string::npos) << r.output;
+  ASSERT_EQ(r.code, 0) << r.output();
+  EXPECT_NE(r.output().find("hard-iron offset"), std::string::npos) << r.output();
+  EXPECT_NE(r.output().find("coverage"), std::string::npos) << r.output();
+  EXPECT_NE(r.output().find("dip:"), std::string::npos) << r.output();
 
   const orient::Calibration cal = orient::loadCalibration(path("cal.json"));
   EXPECT_LT((cal.mag.offset_uT - kHardIron).norm(), 0.5);
@@ -148,8 +133,8 @@ TEST_F(CalibrateCli, MagFitWrittenAndLoadable) {
 
   // Without -o the JSON goes to stdout.
   const Result s = runCli("calibrate mag -q " + path("rec.csv"), dir_);
-  ASSERT_EQ(s.code, 0) << s.output;
-  EXPECT_NO_THROW((void)orient::calibrationFromJson(s.output, "stdout"));
+  ASSERT_EQ(s.code, 0) << s.output();
+  EXPECT_NO_THROW((void)orient::calibrationFromJson(s.out, "stdout"));
 }
 
 TEST_F(CalibrateCli, OnePlaneRecordingRefusedWithExitCode3) {
@@ -170,15 +155,15 @@ TEST_F(CalibrateCli, OnePlaneRecordingRefusedWithExitCode3) {
   }
   writeCsv(path("plane.csv"), t, gyr, acc, mag);
   const Result r = runCli("calibrate mag " + path("plane.csv") + " -o " + path("cal.json"), dir_);
-  EXPECT_EQ(r.code, 3) << r.output;
-  EXPECT_NE(r.output.find("plane.csv"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("orientations"), std::string::npos) << r.output;
+  EXPECT_EQ(r.code, 3) << r.output();
+  EXPECT_NE(r.output().find("plane.csv"), std::string::npos) << r.output();
+  EXPECT_NE(r.output().find("orientations"), std::string::npos) << r.output();
   EXPECT_FALSE(fs::exists(path("cal.json")));
 
   // The accelerometer of this recording has no still pose at all: refused as well.
   const Result a = runCli("calibrate acc " + path("plane.csv") + " -o " + path("cal.json"), dir_);
-  EXPECT_EQ(a.code, 3) << a.output;
-  EXPECT_NE(a.output.find("still poses"), std::string::npos) << a.output;
+  EXPECT_EQ(a.code, 3) << a.output();
+  EXPECT_NE(a.output().find("still poses"), std::string::npos) << a.output();
   EXPECT_FALSE(fs::exists(path("cal.json")));
 }
 
@@ -212,10 +197,10 @@ TEST_F(CalibrateCli, AccAndMagCalibratedIntoOneFile) {
   distortedRecording(path("rec.csv"));
 
   const Result m = runCli("calibrate mag " + path("rec.csv") + " -o " + path("cal.json"), dir_);
-  ASSERT_EQ(m.code, 0) << m.output;
+  ASSERT_EQ(m.code, 0) << m.output();
   const Result a = runCli("calibrate acc " + path("poses.csv") + " -o " + path("cal.json"), dir_);
-  ASSERT_EQ(a.code, 0) << a.output;
-  EXPECT_NE(a.output.find("mag section kept"), std::string::npos) << a.output;
+  ASSERT_EQ(a.code, 0) << a.output();
+  EXPECT_NE(a.output().find("mag section kept"), std::string::npos) << a.output();
 
   const orient::Calibration cal = orient::loadCalibration(path("cal.json"));
   EXPECT_LT((cal.mag.offset_uT - kHardIron).norm(), 0.5);  // mag section kept
@@ -228,7 +213,7 @@ TEST_F(CalibrateCli, AccAndMagCalibratedIntoOneFile) {
 
   // Re-running mag into the file keeps the acc section.
   const Result m2 = runCli("calibrate mag -q " + path("rec.csv") + " -o " + path("cal.json"), dir_);
-  ASSERT_EQ(m2.code, 0) << m2.output;
+  ASSERT_EQ(m2.code, 0) << m2.output();
   const orient::Calibration cal2 = orient::loadCalibration(path("cal.json"));
   EXPECT_EQ(cal2.acc.n_poses, cal.acc.n_poses);
   EXPECT_TRUE(cal2.acc.offset_ms2.isApprox(cal.acc.offset_ms2));
@@ -239,10 +224,10 @@ TEST_F(CalibrateCli, RunWithCalibrationCorrectsHeading) {
   ASSERT_EQ(runCli("calibrate mag -q " + path("rec.csv") + " -o " + path("cal.json"), dir_).code, 0);
 
   const Result raw = runCli("run -q " + path("rec.csv") + " -o " + path("raw.csv"), dir_);
-  ASSERT_EQ(raw.code, 0) << raw.output;
+  ASSERT_EQ(raw.code, 0) << raw.output();
   const Result cal = runCli(
       "run -q " + path("rec.csv") + " --calibration " + path("cal.json") + " -o " + path("cal.csv"), dir_);
-  ASSERT_EQ(cal.code, 0) << cal.output;
+  ASSERT_EQ(cal.code, 0) << cal.output();
   const double rmse_raw = headingRmseSecondHalf(readEstimates(path("raw.csv")), sim);
   const double rmse_cal = headingRmseSecondHalf(readEstimates(path("cal.csv")), sim);
   std::printf("orient run heading RMSE (second half): without calibration %.2f deg, with %.2f deg\n",
@@ -253,16 +238,16 @@ TEST_F(CalibrateCli, RunWithCalibrationCorrectsHeading) {
   // A missing calibration file is an I/O error (4), an invalid one bad data (3), named in the message.
   const Result missing = runCli(
       "run -q " + path("rec.csv") + " --calibration " + path("none.json") + " -o " + path("x.csv"), dir_);
-  EXPECT_EQ(missing.code, 4) << missing.output;
-  EXPECT_NE(missing.output.find("none.json"), std::string::npos) << missing.output;
+  EXPECT_EQ(missing.code, 4) << missing.output();
+  EXPECT_NE(missing.output().find("none.json"), std::string::npos) << missing.output();
   {
     std::ofstream bad(path("bad.json"));
     bad << R"({"format": "orient-calibration", "version": 99, "mag": {}, "acc": {}})";
   }
   const Result invalid = runCli(
       "run -q " + path("rec.csv") + " --calibration " + path("bad.json") + " -o " + path("x.csv"), dir_);
-  EXPECT_EQ(invalid.code, 3) << invalid.output;
-  EXPECT_NE(invalid.output.find("bad.json"), std::string::npos) << invalid.output;
+  EXPECT_EQ(invalid.code, 3) << invalid.output();
+  EXPECT_NE(invalid.output().find("bad.json"), std::string::npos) << invalid.output();
   EXPECT_FALSE(fs::exists(path("x.csv")));
 }
 

@@ -9,6 +9,7 @@
 
 #include "orient/evaluate.hpp"
 #include "orient/simulate.hpp"
+#include "support.hpp"
 
 using namespace orient;
 
@@ -131,8 +132,8 @@ TEST(Evaluate, SimulatedMotionIsTrackedByAllFilters) {
 }
 
 TEST(Evaluate, OrientationCsvComparison) {
-  const auto dir = std::filesystem::temp_directory_path() / "orient_test_evaluate";
-  std::filesystem::create_directories(dir);
+  const orient::test::TempDir tmp("orient_test_evaluate");
+  const std::filesystem::path& dir = tmp.path();
   const Quat<double> yaw10(Eigen::AngleAxisd(10.0 * kD2R, Vec3<double>::UnitZ()));
   {
     std::ofstream est(dir / "est.csv");
@@ -160,7 +161,6 @@ TEST(Evaluate, OrientationCsvComparison) {
   }
   EXPECT_THROW((void)readOrientationCsv((dir / "bad.csv").string()), DataError);
   EXPECT_THROW((void)readOrientationCsv((dir / "nope.csv").string()), IoError);
-  std::filesystem::remove_all(dir);
 }
 
 TEST(Evaluate, RealBroadTrialIfPresent) {

@@ -12,6 +12,7 @@
 #include "orient/errors.hpp"
 #include "orient/metrics.hpp"
 #include "orient/rotation.hpp"
+#include "support.hpp"
 
 namespace {
 
@@ -157,18 +158,15 @@ TEST(Metrics, MatrixOverloadMatchesQuaternionOverload) {
   EXPECT_THROW((void)orient::computeErrors(Eigen::MatrixXd(5, 4), R), std::invalid_argument);
 }
 
+/// A JSON file with `content` in a temporary directory of its own, removed with it.
 class TempFile {
  public:
-  explicit TempFile(const std::string& name, const std::string& content)
-      : path_(std::filesystem::temp_directory_path() /
-              (name + "_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
-               std::to_string(reinterpret_cast<std::uintptr_t>(this)) + ".json")) {
-    std::ofstream(path_) << content;
-  }
-  ~TempFile() { std::filesystem::remove(path_); }
+  TempFile(const std::string& name, const std::string& content)
+      : path_(dir_.write(name + ".json", content)) {}
   const std::filesystem::path& path() const { return path_; }
 
  private:
+  orient::test::TempDir dir_{"orient_test_metrics"};
   std::filesystem::path path_;
 };
 

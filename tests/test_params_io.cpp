@@ -1,6 +1,5 @@
 // Tests of the parameter reflection tables and their text / JSON forms (params_io.hpp).
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstring>
@@ -12,32 +11,17 @@
 
 #include "orient/io.hpp"
 #include "orient/params_io.hpp"
+#include "support.hpp"
 
 namespace fs = std::filesystem;
 using namespace orient;
 
 namespace {
 
-fs::path tempDirPath() {
-  return fs::temp_directory_path() / ("orient_test_params_" + std::to_string(::getpid()));
-}
-
-/// Removes the temporary directory after the last test.
-class CleanTmp : public ::testing::Environment {
- public:
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(tempDirPath(), ec);
-  }
-};
-[[maybe_unused]] ::testing::Environment* const kCleanTmp = ::testing::AddGlobalTestEnvironment(new CleanTmp);
-
+/// A file with `content` in this program's temporary directory (removed at exit).
 fs::path tempFile(const std::string& name, const std::string& content) {
-  fs::path d = tempDirPath();
-  fs::create_directories(d);
-  fs::path f = d / name;
-  std::ofstream(f, std::ios::binary) << content;
-  return f;
+  static const orient::test::TempDir dir("orient_test_params");
+  return dir.write(name, content);
 }
 
 template <typename F>

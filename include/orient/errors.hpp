@@ -22,7 +22,7 @@ namespace orient {
 inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailure = 1;  ///< anything not classified below
 inline constexpr int kExitUsage = 2;    ///< bad command line / option value (UsageError)
-inline constexpr int kExitData = 3;     ///< input readable but its content is wrong (DataError, CalibrationError)
+inline constexpr int kExitData = 3;     ///< input readable but its content is wrong (DataError, ...)
 inline constexpr int kExitIo = 4;       ///< file missing, unreadable or not writable (IoError)
 
 /// Common base of orient's typed exceptions; exit_code() tells the CLI which exit status to use.

@@ -15,8 +15,7 @@
 //    internally; µT by project convention), time step s.
 #pragma once
 
-#include <optional>
-
+#include "orient/init.hpp"  // accMagQuat: the TRIAD initialisation
 #include "orient/rotation.hpp"
 
 namespace orient {
@@ -29,18 +28,6 @@ struct MadgwickParams {
   double beta = 0.1;
 };
 
-/// Orientation from a single accelerometer + magnetometer sample (TRIAD), sensor-to-ENU.
-///
-/// up = acc_body/|acc_body|, east = normalize(mag_body × up), north = up × east; the rows of the
-/// sensor-to-earth matrix R are east, north, up expressed in the sensor frame.
-/// If the magnetometer sample is zero, non-finite or parallel to `acc_body`, the heading is not
-/// observable and the shortest-arc rotation taking `up` to +z_earth is returned (tilt only).
-/// @param acc_body specific force in the sensor frame [m/s²] (any positive scale).
-/// @param mag_body magnetic field in the sensor frame [µT] (any positive scale).
-/// @return q_earth_body, or std::nullopt if `acc_body` is zero or non-finite.
-template <typename T>
-[[nodiscard]] std::optional<Quat<T>> accMagQuat(const Vec3<T>& acc_body, const Vec3<T>& mag_body);
-
 /// Madgwick gradient-descent orientation filter (6D: gyro + acc, 9D: gyro + acc + mag).
 ///
 /// Per sample: q̇ = ½ q ⊗ (0, ω) − β ∇f/|∇f|, q ← normalize(q + q̇·dt), where
@@ -48,12 +35,11 @@ template <typename T>
 /// references d_i ((0,0,1) for the accelerometer, (0, b_north, b_up) for the magnetometer).
 ///
 /// The first sample initialises q from the accelerometer (and magnetometer) by TRIAD, see
-/// accMagQuat(), unless setQuaternion() was called before. An accelerometer sample that is zero or
-/// non-finite contributes no correction; likewise the magnetometer (the 9D step then reduces to 6D).
-/// A sample whose gyroscope reading or dt is non-finite, or whose dt <= 0, leaves q unchanged.
-/// As published, the correction is evaluated at the previous estimate with the new sample's
-/// measurements, so on a rotating sensor the estimate can lead the truth by up to one sample (|ω|·dt).
-/// update() allocates nothing.
+/// accMagQuat() in init.hpp, unless setQuaternion() was called before. An accelerometer sample that is zero
+/// or non-finite contributes no correction; likewise the magnetometer (the 9D step then reduces to 6D). A
+/// sample whose gyroscope reading or dt is non-finite, or whose dt <= 0, leaves q unchanged. As published,
+/// the correction is evaluated at the previous estimate with the new sample's measurements, so on a rotating
+/// sensor the estimate can lead the truth by up to one sample (|ω|·dt). update() allocates nothing.
 /// @tparam T float or double (explicitly instantiated in the library).
 template <typename T>
 class Madgwick {
@@ -100,7 +86,5 @@ class Madgwick {
 
 extern template class Madgwick<float>;
 extern template class Madgwick<double>;
-extern template std::optional<Quat<float>> accMagQuat<float>(const Vec3<float>&, const Vec3<float>&);
-extern template std::optional<Quat<double>> accMagQuat<double>(const Vec3<double>&, const Vec3<double>&);
 
 }  // namespace orient

@@ -8,6 +8,7 @@
 // internally), time step s.
 #pragma once
 
+#include "orient/init.hpp"  // accMagQuat: the TRIAD initialisation
 #include "orient/rotation.hpp"
 
 namespace orient {
@@ -37,7 +38,7 @@ struct MahonyParams {
 /// disturbed or dipping field never tilts the estimate (this is the reference-from-measurement idea of
 /// Madgwick's distortion compensation, with the remaining non-vertical part of m × R̂ᵀb removed).
 ///
-/// The first sample initialises q by TRIAD (accMagQuat() in madgwick.hpp) unless setQuaternion() was
+/// The first sample initialises q by TRIAD (accMagQuat() in init.hpp) unless setQuaternion() was
 /// called before. Zero or non-finite acc / mag samples contribute no innovation; a non-finite gyroscope
 /// sample or dt, or dt <= 0, leaves the state unchanged. update() allocates nothing.
 /// As published, the innovation is evaluated at the previous estimate with the new sample's

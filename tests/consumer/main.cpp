@@ -1,4 +1,5 @@
-// Includes the generated version header, runs the installed library's filter on a level, still sensor and checks it reads roll = pitch = 0.
+// Runs the installed library's filter on a level, still sensor and checks it reads roll = pitch = 0
+// (and that the generated version header is installed).
 #include <cmath>
 #include <cstdio>
 #include <orient/ekf21.hpp>
