@@ -4,7 +4,7 @@ BROAD-layout folder with `orient eval --dataset DIR --set ... --json`.
 
 Columns (degrees): mean total / heading / inclination RMSE over all trials present, "und" = mean
 total over the undisturbed trials, "mag" = mean total over the magnetic-disturbance trials 29, 31,
-32, 35, and mag − und (issue 3 asks for ≤ 1.5°). Prints a Markdown table. Standard library only.
+32, 35, and mag − und (the accuracy target is ≤ 1.5°). Prints a Markdown table. Standard library only.
 
 Usage (from the repo root, after building the CLI):
     scripts/ablations_broad.py [--orient build/bin/orient] [--dataset ../shared/data/broad]

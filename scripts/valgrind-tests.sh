@@ -1,6 +1,5 @@
 #!/usr/bin/env bash
-# Runs every GoogleTest program of a build under valgrind memcheck (issue 5: "the whole test suite
-# ... once under valgrind memcheck"). Not part of CI (about 20x slower than a native run).
+# Runs every GoogleTest program of a build under valgrind memcheck. Not part of CI (about 20x slower than a native run).
 # Usage: scripts/valgrind-tests.sh [BUILD_DIR=build]   -> one log per program in BUILD_DIR/valgrind/
 # Exit status 1 if any program reports a memcheck error or a definite leak, or fails a test.
 # Programs that spawn the CLI (test_cli & co.) check the parent only (no --trace-children).

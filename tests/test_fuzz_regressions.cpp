@@ -141,7 +141,7 @@ TEST(FuzzRegression, Hdf5LibraryHeaderOverreadEndsInAnError) {
   }
 }
 
-// fuzz_hdf5 (session 3, two runs of 600 s): more corrupt files on which libhdf5 1.10.8 itself crashed in
+// fuzz_hdf5 (two runs of 600 s): more corrupt files on which libhdf5 1.10.8 itself crashed in
 // a Release build. _b, _c: corrupt object headers (ASan: heap-buffer-overflow in memcpy under
 // H5O_msg_read, inside H5Dopen2; a segfault in-process in Release, every time) — only the reader
 // process stands between them and the caller.
