@@ -9,6 +9,7 @@ add_library(orient SHARED
   io_broad_isolated.cpp
   io_writer.cpp
   analysis.cpp
+  init.cpp
   madgwick.cpp
   mahony.cpp
   metrics.cpp
@@ -21,7 +22,11 @@ add_library(orient SHARED
 add_library(orient::orient ALIAS orient)
 set_target_properties(orient PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
                                         OUTPUT_NAME orient)
+# orient/version.hpp: the version of project() in the top-level CMakeLists.txt, generated into the
+# build tree (and installed next to the other headers).
+configure_file(${PROJECT_SOURCE_DIR}/cmake/version.hpp.in ${PROJECT_BINARY_DIR}/include/orient/version.hpp @ONLY)
 target_include_directories(orient PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+                                         $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
                                          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(orient PUBLIC Eigen3::Eigen
                              PRIVATE $<BUILD_INTERFACE:orient_warnings> $<BUILD_INTERFACE:PkgConfig::FFTW3>
@@ -34,4 +39,4 @@ target_compile_features(orient PUBLIC cxx_std_20)
 # g++ keeps some std::sqrt as calls into libm (to set errno for a negative argument) instead of
 # one sqrtsd, on the chain of dependent operations from one sample to the next. The IEEE results
 # are the same.
-set_source_files_properties(ekf21.cpp madgwick.cpp mahony.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
+set_source_files_properties(ekf21.cpp init.cpp madgwick.cpp mahony.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

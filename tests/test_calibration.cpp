@@ -10,6 +10,7 @@
 
 #include "orient/calibration.hpp"
 #include "orient/io.hpp"
+#include "support.hpp"
 
 namespace {
 
@@ -189,6 +190,15 @@ TEST(CalibrateMag, RefusesTooFewSamples) {
   } catch (const CalibrationError& e) {
     EXPECT_NE(std::string(e.what()).find("at least 50"), std::string::npos) << e.what();
   }
+  // A CalibrationError is one of orient's errors: unfit input data, exit code 3.
+  try {
+    (void)orient::calibrateMag(rec.mag_uT);
+    ADD_FAILURE() << "40 samples accepted";
+  } catch (const orient::Error& e) {
+    EXPECT_NE(dynamic_cast<const CalibrationError*>(&e), nullptr);
+    EXPECT_EQ(e.exit_code(), orient::kExitData);
+    EXPECT_EQ(orient::exitCodeFor(e), orient::kExitData);
+  }
 }
 
 TEST(CalibrateMag, RejectsMismatchedAccelerometer) {
@@ -340,24 +350,7 @@ TEST(CalibrateAcc, RejectsMismatchedInputs) {
 
 // ---- JSON -----------------------------------------------------------------------------------------
 
-class TempDir {
- public:
-  TempDir() {
-    path_ = std::filesystem::temp_directory_path() /
-            ("orient_test_calibration_" + std::to_string(std::random_device{}()));
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  [[nodiscard]] std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  std::filesystem::path path_;
-};
+using orient::test::TempDir;
 
 Calibration sampleCalibration() {
   Calibration cal;

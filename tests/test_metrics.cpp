@@ -9,8 +9,10 @@
 #include <stdexcept>
 #include <vector>
 
+#include "orient/errors.hpp"
 #include "orient/metrics.hpp"
 #include "orient/rotation.hpp"
+#include "support.hpp"
 
 namespace {
 
@@ -156,18 +158,15 @@ TEST(Metrics, MatrixOverloadMatchesQuaternionOverload) {
   EXPECT_THROW((void)orient::computeErrors(Eigen::MatrixXd(5, 4), R), std::invalid_argument);
 }
 
+/// A JSON file with `content` in a temporary directory of its own, removed with it.
 class TempFile {
  public:
-  explicit TempFile(const std::string& name, const std::string& content)
-      : path_(std::filesystem::temp_directory_path() /
-              (name + "_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
-               std::to_string(reinterpret_cast<std::uintptr_t>(this)) + ".json")) {
-    std::ofstream(path_) << content;
-  }
-  ~TempFile() { std::filesystem::remove(path_); }
+  TempFile(const std::string& name, const std::string& content)
+      : path_(dir_.write(name + ".json", content)) {}
   const std::filesystem::path& path() const { return path_; }
 
  private:
+  orient::test::TempDir dir_{"orient_test_metrics"};
   std::filesystem::path path_;
 };
 
@@ -210,13 +209,29 @@ TEST(Metrics, GroupAggregationOnSyntheticTrials) {
 }
 
 TEST(Metrics, TrialsJsonErrors) {
-  EXPECT_THROW((void)orient::loadBroadTrials("/nonexistent/dir/trials.json"), std::runtime_error);
+  // A missing file is an I/O error (exit code 4) naming the file.
+  try {
+    (void)orient::loadBroadTrials("/nonexistent/dir/trials.json");
+    ADD_FAILURE() << "no error for a missing trials.json";
+  } catch (const orient::IoError& e) {
+    EXPECT_EQ(e.file(), "/nonexistent/dir/trials.json");
+    EXPECT_EQ(orient::exitCodeFor(e), orient::kExitIo);
+  }
+  EXPECT_THROW((void)orient::groupMeans(std::filesystem::path("/nonexistent/dir/trials.json"), {}),
+               orient::IoError);
+  // Content that is not BROAD's trials.json is a data error (exit code 3) naming the file.
   const TempFile bad("orient_bad", "{ not json");
-  EXPECT_THROW((void)orient::loadBroadTrials(bad.path()), std::runtime_error);
   const TempFile wrong("orient_wrong", R"({"groups": {"a": 1}, "trials": {}})");
-  EXPECT_THROW((void)orient::loadBroadTrials(wrong.path()), std::runtime_error);
   const TempFile nogroups("orient_nogroups", R"({"groups": [{"name": "x"}], "trials": {"t": {}}})");
-  EXPECT_THROW((void)orient::loadBroadTrials(nogroups.path()), std::runtime_error);
+  for (const TempFile* f : {&bad, &wrong, &nogroups}) {
+    try {
+      (void)orient::loadBroadTrials(f->path());
+      ADD_FAILURE() << "no error for " << f->path();
+    } catch (const orient::DataError& e) {
+      EXPECT_EQ(e.file(), f->path().string());
+      EXPECT_EQ(orient::exitCodeFor(e), orient::kExitData);
+    }
+  }
 }
 
 TEST(Metrics, RealBroadTrialsJson) {
