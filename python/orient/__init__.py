@@ -13,6 +13,7 @@ Filters: :class:`Ekf21` (the two-step EKF of Farahan et al. 2022), :class:`Madgw
 :class:`Mahony`, each with ``update()`` (one sample) and ``update_batch()`` (numpy arrays, read in
 place, GIL released). Readers: :func:`read_csv`, :func:`read_broad`. Metrics: :func:`errors`,
 :func:`rmse`, :func:`evaluate`. Simulation: :func:`simulate`. Figures: :mod:`orient.plot`.
+Many recordings, serially or on a Dask cluster: :func:`run_files` (:mod:`orient.scale`).
 """
 
 from ._orient import (  # noqa: F401  (re-exported API)
@@ -61,6 +62,8 @@ from ._orient import (  # noqa: F401  (re-exported API)
     sim_scenario_names,
     welch_psd,
 )
+
+from .scale import run_files, summary_array  # noqa: E402,F401
 
 __version__ = "0.1.0"
 

@@ -5,6 +5,7 @@ import numpy.typing as npt
 from ._orient import *  # noqa: F401,F403
 from ._orient import Error as Error, UsageError as UsageError, DataError as DataError, IoError as IoError
 from . import plot as plot
+from .scale import run_files as run_files, summary_array as summary_array
 
 __version__: str
 FLAGS: Dict[str, int]
