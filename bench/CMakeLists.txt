@@ -3,3 +3,4 @@
 # Mahony baselines over a simulated recording. Takes Google Benchmark's flags.
 add_executable(orient-bench bench_filters.cpp)
 target_link_libraries(orient-bench PRIVATE orient::orient orient_warnings benchmark::benchmark)
+target_compile_definitions(orient-bench PRIVATE ORIENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

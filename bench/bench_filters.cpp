@@ -9,16 +9,28 @@
 // recording per iteration and reports the counter ns_per_sample (CPU time per sample; also
 // wall_ns_per_sample). On a loaded machine compare the CPU column, not the wall-clock one.
 //
+// The */real9d/*, */real6d/* benchmarks run the same way over a real recording,
+// data/broad_excerpt.csv (17,143 samples of a BROAD trial at 286 Hz; another file with the same
+// columns via ORIENT_BENCH_CSV=path), read with the library's CSV reader as `orient run` reads
+// it, with each sample's dt from the time stamps (0 for the first). */magdist9d/* run the
+// simulated scenario "magdist" (a 20 µT disturbance for 20 s) and */fast9d/* a simulated fast
+// recording (up to 600 °/s, 286 Hz, no rests). All of these fetch the quaternion after every
+// sample (included in the time), as a user of the estimate does.
+//
 // Usage: orient-bench [--benchmark_filter=REGEX] [--benchmark_format=json]
 //        [--benchmark_repetitions=5 --benchmark_report_aggregates_only=true]
 #include <benchmark/benchmark.h>
 
 #include <chrono>
 #include <cstdint>
+#include <cstdlib>
 #include <ctime>
+#include <exception>
+#include <string>
 #include <vector>
 
 #include "orient/ekf21.hpp"
+#include "orient/io.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
 #include "orient/simulate.hpp"
@@ -146,6 +158,114 @@ void BM_Ekf21Batch(benchmark::State& state) {
   state.SetLabel(std::to_string(n) + " samples/iteration");
 }
 
+/// A recording with its own dt per sample (real data, or a simulation other than "brisk").
+template <typename T>
+struct TimedRecording {
+  std::vector<Vec3<T>> gyr, acc, mag;
+  std::vector<T> dt;
+  std::string error;  ///< non-empty if the recording could not be loaded
+  std::size_t size() const { return gyr.size(); }
+};
+
+template <typename T>
+TimedRecording<T> fromSamples(const std::vector<ImuSample>& samples) {
+  TimedRecording<T> r;
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const ImuSample& s = samples[i];
+    r.gyr.push_back(s.gyr_body.cast<T>());
+    r.acc.push_back(s.acc_body.cast<T>());
+    r.mag.push_back(s.mag_body.cast<T>());
+    r.dt.push_back(i == 0 ? T(0) : T(s.t - samples[i - 1].t));
+  }
+  return r;
+}
+
+std::vector<ImuSample> fromSimulation(const SimResult& sim) {
+  std::vector<ImuSample> out;
+  for (const SimSample& s : sim.imu) out.push_back({s.t, s.gyr_body, s.acc_body, s.mag_body, true});
+  return out;
+}
+
+/// data/broad_excerpt.csv (or $ORIENT_BENCH_CSV), as double samples; empty + error on failure.
+const std::vector<ImuSample>& realSamples(std::string* error) {
+  static std::string err;
+  static const std::vector<ImuSample> samples = [] {
+    const char* env = std::getenv("ORIENT_BENCH_CSV");
+    const std::string path =
+        env != nullptr && *env != '\0' ? env : ORIENT_SOURCE_DIR "/data/broad_excerpt.csv";
+    std::vector<ImuSample> out;
+    try {
+      CsvReadOptions opts;
+      opts.require_mag = true;
+      CsvImuReader reader(path, opts);
+      ImuSample s;
+      while (reader.next(s)) out.push_back(s);
+    } catch (const std::exception& e) {
+      err = e.what();
+      out.clear();
+    }
+    return out;
+  }();
+  *error = err;
+  return samples;
+}
+
+/// The fast simulated recording: brisk's sensor errors, up to 600 °/s without rests, at 286 Hz.
+SimConfig fastConfig() {
+  SimConfig c = simScenario("brisk");
+  c.rate_hz = 286;
+  c.duration = 60;
+  c.max_rate_dps = 600;
+  c.rest_every = 0;
+  return c;
+}
+
+enum class Source { Real, MagDist, Fast };
+
+template <typename T, Source kSource>
+const TimedRecording<T>& timedRecording() {
+  static const TimedRecording<T> rec = [] {
+    if constexpr (kSource == Source::Real) {
+      std::string error;
+      TimedRecording<T> r = fromSamples<T>(realSamples(&error));
+      r.error = error;
+      return r;
+    } else if constexpr (kSource == Source::MagDist) {
+      return fromSamples<T>(fromSimulation(simulate(simScenario("magdist"))));
+    } else {
+      return fromSamples<T>(fromSimulation(simulate(fastConfig())));
+    }
+  }();
+  return rec;
+}
+
+/// One iteration = one sample: update, then fetch the quaternion. Ekf21 or a baseline filter.
+template <typename Filter, typename T, Source kSource, bool kMag>
+void BM_Recorded(benchmark::State& state) {
+  const TimedRecording<T>& rec = timedRecording<T, kSource>();
+  if (rec.size() == 0) {
+    state.SkipWithError(("no samples: " + rec.error).c_str());
+    return;
+  }
+  Filter f;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    if constexpr (kMag) {
+      f.update(rec.gyr[i], rec.acc[i], rec.mag[i], rec.dt[i]);
+    } else {
+      f.update(rec.gyr[i], rec.acc[i], rec.dt[i]);
+    }
+    Quat<T> q = f.quaternion();
+    benchmark::DoNotOptimize(q);
+    if (++i == rec.size()) {
+      i = 0;
+      f.reset();
+    }
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+  state.SetLabel(std::to_string(rec.size()) + " samples/pass");
+}
+
 }  // namespace
 
 BENCHMARK(BM_Ekf21Update<double, true>)->Name("ekf21/update9d/double");
@@ -156,6 +276,18 @@ BENCHMARK(BM_Baseline9d<Madgwick<float>, float>)->Name("madgwick/update9d/float"
 BENCHMARK(BM_Baseline9d<Mahony<float>, float>)->Name("mahony/update9d/float");
 BENCHMARK(BM_Baseline9d<Madgwick<double>, double>)->Name("madgwick/update9d/double");
 BENCHMARK(BM_Baseline9d<Mahony<double>, double>)->Name("mahony/update9d/double");
+BENCHMARK(BM_Recorded<Ekf21<double>, double, Source::Real, true>)->Name("ekf21/real9d/double");
+BENCHMARK(BM_Recorded<Ekf21<float>, float, Source::Real, true>)->Name("ekf21/real9d/float");
+BENCHMARK(BM_Recorded<Ekf21<double>, double, Source::Real, false>)->Name("ekf21/real6d/double");
+BENCHMARK(BM_Recorded<Ekf21<float>, float, Source::Real, false>)->Name("ekf21/real6d/float");
+BENCHMARK(BM_Recorded<Madgwick<float>, float, Source::Real, true>)->Name("madgwick/real9d/float");
+BENCHMARK(BM_Recorded<Madgwick<double>, double, Source::Real, true>)->Name("madgwick/real9d/double");
+BENCHMARK(BM_Recorded<Ekf21<double>, double, Source::MagDist, true>)->Name("ekf21/magdist9d/double");
+BENCHMARK(BM_Recorded<Ekf21<float>, float, Source::MagDist, true>)->Name("ekf21/magdist9d/float");
+BENCHMARK(BM_Recorded<Madgwick<float>, float, Source::MagDist, true>)->Name("madgwick/magdist9d/float");
+BENCHMARK(BM_Recorded<Ekf21<double>, double, Source::Fast, true>)->Name("ekf21/fast9d/double");
+BENCHMARK(BM_Recorded<Ekf21<float>, float, Source::Fast, true>)->Name("ekf21/fast9d/float");
+BENCHMARK(BM_Recorded<Madgwick<float>, float, Source::Fast, true>)->Name("madgwick/fast9d/float");
 BENCHMARK(BM_Ekf21Batch<double>)->Name("ekf21/batch/double")->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

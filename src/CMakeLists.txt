@@ -16,6 +16,7 @@ add_library(orient SHARED
   params_io.cpp
   evaluate.cpp
   report.cpp
+  abi.cpp
   # [sources: add new library sources above this line]
 )
 add_library(orient::orient ALIAS orient)
@@ -30,6 +31,12 @@ if(ORIENT_SANITIZE OR ORIENT_FUZZ)
   target_link_libraries(orient PUBLIC $<BUILD_INTERFACE:orient_warnings>)
 endif()
 target_compile_features(orient PUBLIC cxx_std_20)
+# Binary interface (include/orient/export.hpp): only declarations marked ORIENT_API are exported, so
+# the Eigen and standard-library template code instantiated here stays private to the library; and
+# Eigen's static alignment is fixed for the library and, through the exported target, for every
+# consumer, so that the class layouts do not depend on anyone's -march.
+set_target_properties(orient PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+target_compile_definitions(orient PUBLIC EIGEN_MAX_STATIC_ALIGN_BYTES=16)
 # The filters' per-sample code never reads errno after a math function: without -fno-math-errno,
 # g++ keeps some std::sqrt as calls into libm (to set errno for a negative argument) instead of
 # one sqrtsd, on the chain of dependent operations from one sample to the next. The IEEE results

@@ -8,7 +8,7 @@
 namespace orient::detail {
 
 /// imu_gyr, imu_acc, imu_mag and sampling_rate only (opt_quat, opt_pos 0 rows, movement empty).
-[[nodiscard]] BroadTrial readBroadImuPartInProcess(const std::string& path);
+[[nodiscard]] ORIENT_API BroadTrial readBroadImuPartInProcess(const std::string& path);
 
 /// A reader run by readBroadInChild().
 using BroadReader = BroadTrial (*)(const std::string& path);
@@ -19,9 +19,9 @@ using BroadReader = BroadTrial (*)(const std::string& path);
 /// dies by a signal or exits abnormally becomes a DataError naming `path`, and the next call forks
 /// a new one. Thread-safe (one request at a time). Exposed for the tests, which pass readers that
 /// crash on purpose.
-[[nodiscard]] BroadTrial readBroadInChild(const std::string& path, BroadReader read);
+[[nodiscard]] ORIENT_API BroadTrial readBroadInChild(const std::string& path, BroadReader read);
 
 /// Process id of the live reader process, -1 when there is none (for the tests).
-[[nodiscard]] int broadReaderPid();
+[[nodiscard]] ORIENT_API int broadReaderPid();
 
 }  // namespace orient::detail

@@ -19,10 +19,12 @@
 #include <utility>
 #include <vector>
 
+#include "orient/export.hpp"
+
 namespace orient {
 
 /// Half-open range [begin, end) of sample indices.
-struct Segment {
+struct ORIENT_API Segment {
   std::size_t begin = 0;  ///< first sample index (inclusive)
   std::size_t end = 0;    ///< one past the last sample index
   /// Number of samples in the segment.
@@ -35,7 +37,7 @@ struct Segment {
 // ------------------------------------------------------------------------------------------------
 
 /// Summary statistics of the finite samples of a signal (non-finite samples are counted apart).
-struct Stats {
+struct ORIENT_API Stats {
   double mean = 0.0;            ///< arithmetic mean (signal units)
   double std = 0.0;             ///< population standard deviation, divides by n (signal units)
   double rms = 0.0;             ///< root mean square, sqrt(mean² + std²) (signal units)
@@ -47,7 +49,7 @@ struct Stats {
 
 /// Statistics of the finite samples of `x`. If no sample is finite, n == 0 and the values are NaN.
 /// @throws std::invalid_argument if `x` is empty.
-[[nodiscard]] Stats computeStats(std::span<const double> x);
+[[nodiscard]] ORIENT_API Stats computeStats(std::span<const double> x);
 
 // ------------------------------------------------------------------------------------------------
 // Power spectral density (Welch)
@@ -62,7 +64,7 @@ enum class Window {
 };
 
 /// Options of Welch's averaged-periodogram PSD estimate.
-struct WelchOptions {
+struct ORIENT_API WelchOptions {
   /// Window (FFT) length L in samples. Clamped to the signal length (or, for the multi-segment variant,
   /// to the shortest segment). Any length ≥ 2 works; a power of two is not required.
   std::size_t segment_length = 1024;
@@ -81,7 +83,7 @@ struct WelchOptions {
 /// (over windows) of the windowed-and-detrended signal power, which for white noise is its variance
 /// (Parseval). Bins other than DC and (for even nfft) Nyquist carry the power of the negative
 /// frequencies too.
-struct Psd {
+struct ORIENT_API Psd {
   std::vector<double> freq_hz;        ///< bin frequencies k·fs/nfft (Hz)
   std::vector<double> density;        ///< one-sided PSD ((signal unit)²/Hz)
   double fs_hz = 0.0;                 ///< sample rate used (Hz)
@@ -96,26 +98,27 @@ struct Psd {
 /// Windows containing a non-finite sample are skipped (counted in Psd::n_windows_skipped).
 /// @throws std::invalid_argument on empty input, fewer than 2 samples, fs_hz ≤ 0 or non-finite,
 ///         segment_length < 2, overlap outside [0, 1), or if every window contains non-finite samples.
-[[nodiscard]] Psd welchPsd(std::span<const double> x, double fs_hz, const WelchOptions& options = {});
+[[nodiscard]] ORIENT_API Psd welchPsd(std::span<const double> x, double fs_hz,
+                                      const WelchOptions& options = {});
 
 /// Welch PSD averaged across several segments of `x`: every segment contributes all its windows, and
 /// all windows are averaged with equal weight. The window length is min(options.segment_length,
 /// shortest segment length), so that every segment contributes at least one window.
 /// @throws std::invalid_argument as welchPsd above, and if `segments` is empty, a segment is shorter
 ///         than 2 samples, or a segment extends past the end of `x`.
-[[nodiscard]] Psd welchPsd(std::span<const double> x, double fs_hz, std::span<const Segment> segments,
-                           const WelchOptions& options = {});
+[[nodiscard]] ORIENT_API Psd welchPsd(std::span<const double> x, double fs_hz,
+                                      std::span<const Segment> segments, const WelchOptions& options = {});
 
 /// 10·log10(p): power to decibels (−inf for 0, NaN for negative p).
-[[nodiscard]] double toDb(double p);
+[[nodiscard]] ORIENT_API double toDb(double p);
 /// Element-wise 10·log10 of a PSD or any power sequence.
-[[nodiscard]] std::vector<double> toDb(std::span<const double> p);
+[[nodiscard]] ORIENT_API std::vector<double> toDb(std::span<const double> p);
 
 /// Frequency band [lo_hz, hi_hz] (Hz) for band-power integration.
 ///
 /// The default, [1 Hz, fs/2], excludes the DC bin (mean / gyroscope bias) and the slowest motion, and
 /// keeps everything up to Nyquist. hi_hz is clamped to fs/2 (the default +inf means "Nyquist").
-struct Band {
+struct ORIENT_API Band {
   double lo_hz = 1.0;                                      ///< lower edge (Hz), inclusive
   double hi_hz = std::numeric_limits<double>::infinity();  ///< upper edge (Hz), inclusive; clamped to fs/2
 };
@@ -124,28 +127,31 @@ struct Band {
 /// frequency lies within [lo_hz, min(hi_hz, fs/2)] (rectangle rule; the full band gives the variance).
 /// @throws std::invalid_argument if the PSD is empty, the band is invalid (lo > hi, lo < 0, NaN), or no
 ///         bin lies within it (band narrower than the resolution).
-[[nodiscard]] double bandPower(const Psd& psd, const Band& band = {});
+[[nodiscard]] ORIENT_API double bandPower(const Psd& psd, const Band& band = {});
 
 /// Noise-power reduction (dB) of `filtered` relative to `raw` over the whole signals:
 /// 10·log10(bandPower(PSD(raw)) / bandPower(PSD(filtered))). Positive means the filtered signal is
 /// less noisy. Returns +inf if the filtered band power is zero.
 /// @throws std::invalid_argument if the lengths differ, or as welchPsd / bandPower.
-[[nodiscard]] double noisePowerReductionDb(std::span<const double> raw, std::span<const double> filtered,
-                                           double fs_hz, const Band& band = {},
-                                           const WelchOptions& options = {});
+[[nodiscard]] ORIENT_API double noisePowerReductionDb(std::span<const double> raw,
+                                                      std::span<const double> filtered, double fs_hz,
+                                                      const Band& band = {},
+                                                      const WelchOptions& options = {});
 
 /// As above, with both PSDs Welch-averaged across `segments` (e.g. the still phases found by
 /// findStillSegments), each segment contributing its windows.
-[[nodiscard]] double noisePowerReductionDb(std::span<const double> raw, std::span<const double> filtered,
-                                           double fs_hz, std::span<const Segment> segments,
-                                           const Band& band = {}, const WelchOptions& options = {});
+[[nodiscard]] ORIENT_API double noisePowerReductionDb(std::span<const double> raw,
+                                                      std::span<const double> filtered, double fs_hz,
+                                                      std::span<const Segment> segments,
+                                                      const Band& band = {},
+                                                      const WelchOptions& options = {});
 
 // ------------------------------------------------------------------------------------------------
 // Histogram
 // ------------------------------------------------------------------------------------------------
 
 /// Histogram of the finite samples of a signal, with equal-width bins.
-struct Histogram {
+struct ORIENT_API Histogram {
   std::vector<double> edges;        ///< bins+1 increasing bin edges (signal units)
   std::vector<std::size_t> counts;  ///< samples per bin; bin i is [edges[i], edges[i+1]), last bin closed
   std::vector<double> density;      ///< counts[i] / (Σcounts · width): integrates to 1 (1/signal unit)
@@ -161,8 +167,8 @@ struct Histogram {
 /// n_below / n_above. The density is all zero when no sample is binned.
 /// @throws std::invalid_argument if `x` is empty, bins == 0, the range is not finite with lo < hi, or
 ///         no range is given and no sample is finite.
-[[nodiscard]] Histogram histogram(std::span<const double> x, std::size_t bins,
-                                  std::optional<std::pair<double, double>> range = std::nullopt);
+[[nodiscard]] ORIENT_API Histogram histogram(std::span<const double> x, std::size_t bins,
+                                             std::optional<std::pair<double, double>> range = std::nullopt);
 
 // ------------------------------------------------------------------------------------------------
 // Still-phase detection
@@ -182,7 +188,7 @@ struct Histogram {
 /// Windows containing a non-finite sample are not still. Runs of still samples shorter than
 /// min_duration_s are dropped. Segments are conservative: at an abrupt motion/rest transition they
 /// start/end up to window_s/2 inside the rest phase, so that they contain (almost) no motion sample.
-struct StillOptions {
+struct ORIENT_API StillOptions {
   double min_duration_s = 1.0;                ///< minimum duration of a reported segment (s)
   double gyr_threshold = 0.05;                ///< gyroscope local spread threshold (rad/s)
   double acc_threshold = 0.2;                 ///< accelerometer local spread threshold (m/s²)
@@ -197,16 +203,16 @@ struct StillOptions {
 /// @return the still phases as [begin, end) sample ranges, increasing and disjoint.
 /// @throws std::invalid_argument if the inputs are empty or of different lengths, fs_hz ≤ 0, or an
 ///         option is not positive (gyr_bias_max may be +inf).
-[[nodiscard]] std::vector<Segment> findStillSegments(const Eigen::Ref<const Eigen::MatrixX3d>& gyr_body,
-                                                     const Eigen::Ref<const Eigen::MatrixX3d>& acc_body,
-                                                     double fs_hz, const StillOptions& options = {});
+[[nodiscard]] ORIENT_API std::vector<Segment> findStillSegments(
+    const Eigen::Ref<const Eigen::MatrixX3d>& gyr_body, const Eigen::Ref<const Eigen::MatrixX3d>& acc_body,
+    double fs_hz, const StillOptions& options = {});
 
 // ------------------------------------------------------------------------------------------------
 // Raw vs filtered comparison of one axis
 // ------------------------------------------------------------------------------------------------
 
 /// Options of compareAxis.
-struct CompareOptions {
+struct ORIENT_API CompareOptions {
   WelchOptions welch;               ///< PSD options
   Band band;                        ///< band of the noise-power reduction
   std::size_t histogram_bins = 64;  ///< number of histogram bins
@@ -216,7 +222,7 @@ struct CompareOptions {
 };
 
 /// Raw vs filtered comparison of one signal axis (what `orient analyze` reports per axis).
-struct AxisComparison {
+struct ORIENT_API AxisComparison {
   Stats raw;                        ///< statistics of the raw samples analysed
   Stats filtered;                   ///< statistics of the filtered samples analysed
   double noise_reduction_db = 0.0;  ///< noisePowerReductionDb over options.band (dB)
@@ -230,8 +236,9 @@ struct AxisComparison {
 /// the whole signals if `segments` is empty. Statistics and histograms use the samples of the segments
 /// (concatenated); PSDs are Welch-averaged across the segments.
 /// @throws std::invalid_argument if the lengths differ, or as welchPsd / bandPower / histogram.
-[[nodiscard]] AxisComparison compareAxis(std::span<const double> raw, std::span<const double> filtered,
-                                         double fs_hz, const CompareOptions& options = {},
-                                         std::span<const Segment> segments = {});
+[[nodiscard]] ORIENT_API AxisComparison compareAxis(std::span<const double> raw,
+                                                    std::span<const double> filtered, double fs_hz,
+                                                    const CompareOptions& options = {},
+                                                    std::span<const Segment> segments = {});
 
 }  // namespace orient

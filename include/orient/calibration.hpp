@@ -33,6 +33,7 @@
 #include <string>
 #include <vector>
 
+#include "orient/export.hpp"
 #include "orient/rotation.hpp"
 
 namespace orient {
@@ -45,7 +46,7 @@ inline constexpr double kStandardGravity = 9.80665;
 
 /// Raised when a calibration cannot be computed (insufficient or degenerate data) or a calibration
 /// file is invalid. what() says what is wrong and, for files, names the file.
-class CalibrationError : public std::runtime_error {
+class ORIENT_API CalibrationError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
@@ -54,7 +55,7 @@ class CalibrationError : public std::runtime_error {
 
 /// Magnetometer correction corrected_uT = matrix · (raw_uT − offset_uT), sensor frame, plus the
 /// figures of the fit that produced it.
-struct MagCalibration {
+struct ORIENT_API MagCalibration {
   Vec3d offset_uT = Vec3d::Zero();   ///< hard-iron offset (µT, sensor frame)
   Mat3d matrix = Mat3d::Identity();  ///< soft-iron correction, symmetric positive definite
   double field_norm_uT = 0.0;        ///< field strength |corrected| of the fit (µT); 0 = not fitted
@@ -71,7 +72,7 @@ struct MagCalibration {
 };
 
 /// Accelerometer correction corrected_ms2 = matrix · (raw_ms2 − offset_ms2), sensor frame.
-struct AccCalibration {
+struct ORIENT_API AccCalibration {
   Vec3d offset_ms2 = Vec3d::Zero();  ///< bias (m/s², sensor frame)
   Mat3d matrix = Mat3d::Identity();  ///< scale + misalignment correction (positive definite)
   double residual_rms_ms2 = 0.0;     ///< RMS of |corrected pose mean| − g over the poses (m/s²)
@@ -82,7 +83,7 @@ struct AccCalibration {
 };
 
 /// Both sensor corrections. A default-constructed Calibration corrects nothing.
-struct Calibration {
+struct ORIENT_API Calibration {
   MagCalibration mag;
   AccCalibration acc;
 
@@ -101,20 +102,20 @@ struct Calibration {
 };
 
 /// Serialise to the version-1 JSON text described at the top of this header.
-[[nodiscard]] std::string calibrationToJson(const Calibration& cal);
+[[nodiscard]] ORIENT_API std::string calibrationToJson(const Calibration& cal);
 /// Parse and validate version-1 JSON text. `source` names the origin in error messages.
 /// @throws CalibrationError naming `source` and the problem.
-[[nodiscard]] Calibration calibrationFromJson(const std::string& text,
-                                              const std::string& source = "<string>");
+[[nodiscard]] ORIENT_API Calibration calibrationFromJson(const std::string& text,
+                                                         const std::string& source = "<string>");
 /// Write `cal` as JSON to `path`. @throws CalibrationError if the file cannot be written.
-void saveCalibration(const Calibration& cal, const std::string& path);
+ORIENT_API void saveCalibration(const Calibration& cal, const std::string& path);
 /// Read and validate a calibration file. @throws CalibrationError naming the file and the problem.
-[[nodiscard]] Calibration loadCalibration(const std::string& path);
+[[nodiscard]] ORIENT_API Calibration loadCalibration(const std::string& path);
 
 // ---- magnetometer fit -----------------------------------------------------------------------------
 
 /// Tuning of calibrateMag(). Defaults suit a hand-held recording of a few thousand samples.
-struct MagCalibrationOptions {
+struct ORIENT_API MagCalibrationOptions {
   std::size_t max_samples = 20000;  ///< larger inputs are subsampled evenly to this many
   std::size_t min_samples = 50;     ///< fewer samples (after subsampling) are refused
   /// Thin out field directions the recording dwells in (cells of a fine equal-area partition with
@@ -132,7 +133,7 @@ struct MagCalibrationOptions {
 };
 
 /// Outcome of calibrateMag(): the calibration plus diagnostics.
-struct MagCalibrationResult {
+struct ORIENT_API MagCalibrationResult {
   MagCalibration calibration;     ///< the correction and the metadata that is saved
   std::size_t n_input = 0;        ///< samples passed in
   std::size_t n_considered = 0;   ///< after subsampling and balancing (= n_used + n_rejected)
@@ -153,14 +154,14 @@ struct MagCalibrationResult {
 /// @throws CalibrationError when there are too few samples, the orientations cover too little of
 ///         the sphere (e.g. rotation about one axis only) or the fit is not a valid ellipsoid; the
 ///         message says what is missing.
-[[nodiscard]] MagCalibrationResult calibrateMag(const std::vector<Vec3d>& mag_uT,
-                                                const std::vector<Vec3d>* acc_ms2 = nullptr,
-                                                const MagCalibrationOptions& options = {});
+[[nodiscard]] ORIENT_API MagCalibrationResult calibrateMag(const std::vector<Vec3d>& mag_uT,
+                                                           const std::vector<Vec3d>* acc_ms2 = nullptr,
+                                                           const MagCalibrationOptions& options = {});
 
 // ---- accelerometer fit ----------------------------------------------------------------------------
 
 /// Tuning of calibrateAcc().
-struct AccCalibrationOptions {
+struct ORIENT_API AccCalibrationOptions {
   double gravity_ms2 = kStandardGravity;  ///< target norm of a still corrected reading (m/s²)
   double min_still_duration_s = 1.0;      ///< a pose needs at least this long without motion (s)
   double gyr_still_threshold_rads = 0.1;  ///< still: every |gyr| sample below this (rad/s)
@@ -175,7 +176,7 @@ struct AccCalibrationOptions {
 };
 
 /// One still interval found in the recording.
-struct StillPose {
+struct ORIENT_API StillPose {
   std::size_t begin = 0;     ///< first sample index used (after trimming)
   std::size_t end = 0;       ///< one past the last sample index used
   Vec3d mean_acc_ms2;        ///< mean raw specific force over the interval (m/s², sensor frame)
@@ -183,7 +184,7 @@ struct StillPose {
 };
 
 /// Outcome of calibrateAcc().
-struct AccCalibrationResult {
+struct ORIENT_API AccCalibrationResult {
   AccCalibration calibration;     ///< the correction and the metadata that is saved
   std::vector<StillPose> poses;   ///< the still poses used
   std::size_t n_distinct = 0;     ///< poses whose directions differ by ≥ min_pose_separation_deg
@@ -201,8 +202,8 @@ struct AccCalibrationResult {
 /// @param rate_hz sampling rate (Hz)
 /// @throws CalibrationError when the inputs disagree in length, fewer than min_poses distinct
 ///         poses are found, the poses are not spread in direction, or the fit is implausible.
-[[nodiscard]] AccCalibrationResult calibrateAcc(const std::vector<Vec3d>& acc_ms2,
-                                                const std::vector<Vec3d>& gyr_rads, double rate_hz,
-                                                const AccCalibrationOptions& options = {});
+[[nodiscard]] ORIENT_API AccCalibrationResult calibrateAcc(const std::vector<Vec3d>& acc_ms2,
+                                                           const std::vector<Vec3d>& gyr_rads, double rate_hz,
+                                                           const AccCalibrationOptions& options = {});
 
 }  // namespace orient

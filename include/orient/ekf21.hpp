@@ -18,6 +18,7 @@
 #include <limits>
 #include <span>
 
+#include "orient/export.hpp"
 #include "orient/rotation.hpp"
 
 namespace orient {
@@ -46,7 +47,7 @@ enum Flag : std::uint32_t {
 /// Every tunable of Ekf21, in SI units (rad, s, m/s², µT). Densities are "per √Hz": a white noise
 /// of density N sampled with period T has per-sample variance N²/T, so the filter behaves the same at
 /// every sampling rate. Defaults: see docs/ekf21.md (and docs/accuracy.md for how they were chosen).
-struct Ekf21Params {
+struct ORIENT_API Ekf21Params {
   // --- gyroscope, eq. (4), (21), (22) ---
   double gyr_noise =
       0.01;  ///< rad/s/√Hz: gyroscope white noise plus unmodelled scale errors (tuned, docs/accuracy.md)
@@ -111,7 +112,7 @@ struct Ekf21Params {
 
 /// Everything that changes while filtering; getState()/setState() round-trip it exactly.
 template <typename T>
-struct Ekf21State {
+struct ORIENT_API Ekf21State {
   using MatP = Eigen::Matrix<T, 14, 14>;
   Quat<T> q_earth_body = Quat<T>::Identity();  ///< linearisation point q̃ (ENU), eq. (20)/(27)
   Vec3<T> bias_gyr = Vec3<T>::Zero();          ///< x_g, rad/s, body
@@ -165,7 +166,7 @@ struct Ekf21State {
 /// What the filter detected and did at the last sample (the flags, decoded), its innovation
 /// statistics, and running counts since the last reset() (Ekf21::diagnostics()).
 template <typename T>
-struct Ekf21Diagnostics {
+struct ORIENT_API Ekf21Diagnostics {
   std::uint32_t flags = 0;           ///< the bit mask (kFlag...), also the CLI's `flags` column
   bool initialising = false;         ///< no stationary initialisation yet (kFlagInitialising)
   bool still = false;                ///< rest detected, zero-rate update applied (kFlagStill)
@@ -183,7 +184,7 @@ struct Ekf21Diagnostics {
 
 /// Input of the batch call: N samples as contiguous row-major (N×3) arrays.
 template <typename T>
-struct Ekf21BatchInput {
+struct ORIENT_API Ekf21BatchInput {
   std::span<const T> gyr_body;  ///< 3N values, rad/s
   std::span<const T> acc_body;  ///< 3N values, m/s²
   std::span<const T> mag_body;  ///< 3N values, µT; empty = 6D
@@ -193,7 +194,7 @@ struct Ekf21BatchInput {
 
 /// Output of the batch call; each span is either empty (not wanted) or sized for N rows.
 template <typename T>
-struct Ekf21BatchOutput {
+struct ORIENT_API Ekf21BatchOutput {
   std::span<T> quat;               ///< 4N, [w x y z] sensor-to-earth (Params::frame)
   std::span<T> euler_deg;          ///< 3N, roll, pitch, yaw in degrees
   std::span<T> rate_body;          ///< 3N, rad/s
@@ -207,7 +208,7 @@ struct Ekf21BatchOutput {
 
 /// The paper's filter. T = double or float.
 template <typename T>
-class Ekf21 {
+class ORIENT_API Ekf21 {
  public:
   using Vec3T = Vec3<T>;
   using QuatT = Quat<T>;

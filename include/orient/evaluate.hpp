@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "orient/ekf21.hpp"
+#include "orient/export.hpp"
 #include "orient/io.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
@@ -29,12 +30,12 @@ namespace orient {
 enum class FilterKind { Ekf21, Madgwick, Mahony };
 
 /// Parse "ekf21" | "madgwick" | "mahony" (case-sensitive). Throws UsageError listing the names.
-[[nodiscard]] FilterKind parseFilterKind(std::string_view name);
+[[nodiscard]] ORIENT_API FilterKind parseFilterKind(std::string_view name);
 /// The name parseFilterKind() accepts for `kind`.
-[[nodiscard]] std::string_view filterName(FilterKind kind) noexcept;
+[[nodiscard]] ORIENT_API std::string_view filterName(FilterKind kind) noexcept;
 
 /// A filter and its parameters. Only the parameter set of `kind` is used.
-struct FilterConfig {
+struct ORIENT_API FilterConfig {
   FilterKind kind = FilterKind::Ekf21;  ///< filter to run
   Ekf21Params ekf;                      ///< Ekf21 parameters (frame is forced to ENU for scoring)
   MadgwickParams madgwick;              ///< Madgwick parameters
@@ -45,10 +46,11 @@ struct FilterConfig {
 /// Run the filter over the trial's IMU samples (dt = 1 / sampling_rate).
 /// @return one estimate q_enu_body per sample (N quaternions).
 /// @throws DataError if the trial's sampling rate is not positive.
-[[nodiscard]] std::vector<Quat<double>> runFilter(const FilterConfig& config, const BroadTrial& trial);
+[[nodiscard]] ORIENT_API std::vector<Quat<double>> runFilter(const FilterConfig& config,
+                                                             const BroadTrial& trial);
 
 /// Result of scoring one trial.
-struct TrialEvaluation {
+struct ORIENT_API TrialEvaluation {
   std::string name;                    ///< trial name (file name without ".hdf5")
   Rmse rmse;                           ///< RMSEs over the movement phase [deg]
   double sampling_rate = 0.0;          ///< [Hz]
@@ -58,17 +60,17 @@ struct TrialEvaluation {
 };
 
 /// Score the filter on one trial (BROAD metrics over `movement`, NaN reference rows skipped).
-[[nodiscard]] TrialEvaluation evaluateTrial(const FilterConfig& config, const BroadTrial& trial,
-                                            std::string name, bool keep_series = false);
+[[nodiscard]] ORIENT_API TrialEvaluation evaluateTrial(const FilterConfig& config, const BroadTrial& trial,
+                                                       std::string name, bool keep_series = false);
 
 /// One trial read into memory.
-struct LoadedTrial {
+struct ORIENT_API LoadedTrial {
   std::string name;  ///< trial name as in trials.json
   BroadTrial data;   ///< its contents
 };
 
 /// A BROAD-layout folder read into memory: DIR/trials.json and DIR/<trial>.hdf5 for the trials present.
-struct BroadDataset {
+struct ORIENT_API BroadDataset {
   std::filesystem::path dir;         ///< the folder
   BroadTrials structure;             ///< trials.json
   std::vector<LoadedTrial> trials;   ///< trials whose file exists, in trials.json order (sorted by name)
@@ -80,17 +82,17 @@ struct BroadDataset {
 /// prefixes (e.g. "29" or "29_disturbed").
 /// @throws IoError if DIR/trials.json is missing; DataError/IoError from readBroad(); std::runtime_error
 /// from loadBroadTrials().
-[[nodiscard]] BroadDataset loadBroadDataset(const std::filesystem::path& dir,
-                                            std::span<const std::string> only = {});
+[[nodiscard]] ORIENT_API BroadDataset loadBroadDataset(const std::filesystem::path& dir,
+                                                       std::span<const std::string> only = {});
 
 /// Options of evaluateDataset().
-struct EvalOptions {
+struct ORIENT_API EvalOptions {
   unsigned threads = 0;      ///< worker threads over trials; 0 = std::thread::hardware_concurrency()
   bool keep_series = false;  ///< keep the per-sample error series of every trial
 };
 
 /// Scores of a whole dataset.
-struct DatasetEvaluation {
+struct ORIENT_API DatasetEvaluation {
   std::vector<TrialEvaluation> trials;      ///< per trial, in dataset order
   std::map<std::string, GroupMean> groups;  ///< per group (groupMeans()); groups without trials absent
   std::vector<std::string> group_order;     ///< group names in trials.json order (present ones only)
@@ -100,34 +102,36 @@ struct DatasetEvaluation {
 
 /// Run the filter on every trial of the dataset (in parallel over trials) and aggregate.
 /// The result does not depend on the number of threads.
-[[nodiscard]] DatasetEvaluation evaluateDataset(const BroadDataset& dataset, const FilterConfig& config,
-                                                const EvalOptions& options = {});
+[[nodiscard]] ORIENT_API DatasetEvaluation evaluateDataset(const BroadDataset& dataset,
+                                                           const FilterConfig& config,
+                                                           const EvalOptions& options = {});
 
 /// Read and score the BROAD-layout folder DIR (trials selected as for loadBroadDataset()) with
 /// reading and filtering overlapped: one thread reads the trials in order (HDF5 stays on it),
 /// options.threads workers score each as soon as it is read, and each trial's data is freed once
 /// scored. Same result as evaluateDataset(loadBroadDataset(dir, only), ...); trials empty when
 /// DIR has none of the listed trials. @throws as loadBroadDataset() and evaluateTrial().
-[[nodiscard]] DatasetEvaluation evaluateDatasetDir(const std::filesystem::path& dir,
-                                                   std::span<const std::string> only,
-                                                   const FilterConfig& config,
-                                                   const EvalOptions& options = {});
+[[nodiscard]] ORIENT_API DatasetEvaluation evaluateDatasetDir(const std::filesystem::path& dir,
+                                                              std::span<const std::string> only,
+                                                              const FilterConfig& config,
+                                                              const EvalOptions& options = {});
 
 /// Human-readable table: one row per group, then one per trial (total/heading/inclination RMSE, deg).
-[[nodiscard]] std::string formatEvaluationTable(const DatasetEvaluation& eval);
+[[nodiscard]] ORIENT_API std::string formatEvaluationTable(const DatasetEvaluation& eval);
 /// JSON document {"filter": ..., "trials": {name: {total_deg, heading_deg, inclination_deg, n}},
 /// "groups": {name: {total_deg, heading_deg, inclination_deg, count}}, "missing": [...]}.
-[[nodiscard]] std::string evaluationJson(const DatasetEvaluation& eval, std::string_view filter_name);
+[[nodiscard]] ORIENT_API std::string evaluationJson(const DatasetEvaluation& eval,
+                                                    std::string_view filter_name);
 /// CSV with header `kind,name,total_deg,heading_deg,inclination_deg,count` (kind = group | trial).
-void writeEvaluationCsv(const DatasetEvaluation& eval, std::ostream& out);
+ORIENT_API void writeEvaluationCsv(const DatasetEvaluation& eval, std::ostream& out);
 /// Error series CSV of one trial, header `t,total_deg,heading_deg,inclination_deg,movement`
 /// (t = i / sampling_rate). Needs keep_series. Throws UsageError when the series is empty.
-void writeErrorSeriesCsv(const TrialEvaluation& trial, std::ostream& out);
+ORIENT_API void writeErrorSeriesCsv(const TrialEvaluation& trial, std::ostream& out);
 
 // ---- comparing orientation files ---------------------------------------------------------------
 
 /// An orientation time series read from a CSV file.
-struct OrientationSeries {
+struct ORIENT_API OrientationSeries {
   std::vector<double> t;           ///< time stamps [s]; empty when the file has no `t` column
   std::vector<Quat<double>> q;     ///< q_enu_body per row (NaN rows kept as NaN)
   std::vector<std::uint8_t> mask;  ///< rows to score; empty = all
@@ -137,18 +141,19 @@ struct OrientationSeries {
 /// case-insensitively: `qw,qx,qy,qz` (or `w,x,y,z`), otherwise `roll_deg,pitch_deg,yaw_deg` (or
 /// `roll,pitch,yaw`, degrees; ZYX). An optional `t` column gives time (s), an optional `movement`
 /// column a score mask. Delimiter ',' ';' or tab. Throws IoError / DataError.
-[[nodiscard]] OrientationSeries readOrientationCsv(const std::string& path);
+[[nodiscard]] ORIENT_API OrientationSeries readOrientationCsv(const std::string& path);
 
 /// Read a reference: a BROAD .hdf5 file (opt_quat, movement, t = i / sampling_rate) or an
 /// orientation CSV (readOrientationCsv()).
-[[nodiscard]] OrientationSeries readReference(const std::string& path);
+[[nodiscard]] ORIENT_API OrientationSeries readReference(const std::string& path);
 
 /// Errors of `estimate` against `reference`, paired by row when both have the same length,
 /// otherwise by nearest time stamp (both need `t`; estimate rows outside the reference's time span
 /// are NaN). The reference's mask (if any) selects the rows scored by rmse(); the returned mask has
 /// one entry per estimate row.
 /// @throws DataError when the rows cannot be paired.
-[[nodiscard]] ErrorSeries compareSeries(const OrientationSeries& estimate, const OrientationSeries& reference,
-                                        std::vector<std::uint8_t>* mask_out);
+[[nodiscard]] ORIENT_API ErrorSeries compareSeries(const OrientationSeries& estimate,
+                                                   const OrientationSeries& reference,
+                                                   std::vector<std::uint8_t>* mask_out);
 
 }  // namespace orient

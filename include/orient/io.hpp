@@ -19,6 +19,7 @@
 #include <string_view>
 #include <vector>
 
+#include "orient/export.hpp"
 #include "orient/rotation.hpp"
 
 namespace orient {
@@ -33,7 +34,7 @@ inline constexpr int kExitData = 3;     ///< input readable but its content is w
 inline constexpr int kExitIo = 4;       ///< file missing, unreadable or not writable (IoError)
 
 /// Common base of orient's typed exceptions; exit_code() tells the CLI which exit status to use.
-class Error : public std::runtime_error {
+class ORIENT_API Error : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
   /// Exit status for this error class (kExitUsage, kExitData, kExitIo).
@@ -41,7 +42,7 @@ class Error : public std::runtime_error {
 };
 
 /// Bad option value (unit name, column mapping, ...). Exit code 2.
-class UsageError : public Error {
+class ORIENT_API UsageError : public Error {
  public:
   using Error::Error;
   [[nodiscard]] int exit_code() const noexcept override { return kExitUsage; }
@@ -49,7 +50,7 @@ class UsageError : public Error {
 
 /// The input could be read but its content is not what was expected. Exit code 3.
 /// what() reads "FILE:LINE: column C (NAME): MESSAGE" (parts omitted when unknown).
-class DataError : public Error {
+class ORIENT_API DataError : public Error {
  public:
   /// @param file display name of the input; @param line 1-based line number (0 = not applicable);
   /// @param column 1-based field index (0 = not applicable); @param column_name header name ("" if
@@ -76,7 +77,7 @@ class DataError : public Error {
 
 /// A file is missing, is a directory, cannot be opened, read or written. Exit code 4.
 /// what() reads "FILE: MESSAGE".
-class IoError : public Error {
+class ORIENT_API IoError : public Error {
  public:
   IoError(std::string file, std::string message);
   [[nodiscard]] int exit_code() const noexcept override { return kExitIo; }
@@ -87,12 +88,12 @@ class IoError : public Error {
 };
 
 /// Exit status for any exception: Error::exit_code() for orient errors, kExitFailure otherwise.
-[[nodiscard]] int exitCodeFor(const std::exception& e) noexcept;
+[[nodiscard]] ORIENT_API int exitCodeFor(const std::exception& e) noexcept;
 
 // ---- samples and units ------------------------------------------------------------------------------
 
 /// One IMU sample, SI units, sensor (body) frame.
-struct ImuSample {
+struct ORIENT_API ImuSample {
   double t = 0.0;                                ///< time stamp [s]
   Vec3<double> gyr_body = Vec3<double>::Zero();  ///< angular rate [rad/s]
   Vec3<double> acc_body = Vec3<double>::Zero();  ///< specific force [m/s²] (≈ +9.81 z when level)
@@ -110,22 +111,22 @@ enum class MagUnit { MicroTesla, NanoTesla, Gauss, MilliGauss };
 enum class TimeUnit { Sec, MilliSec, MicroSec, NanoSec };
 
 /// Parse "rad/s" | "deg/s" (also "dps"). Throws UsageError listing the accepted names.
-[[nodiscard]] GyrUnit parseGyrUnit(std::string_view s);
+[[nodiscard]] ORIENT_API GyrUnit parseGyrUnit(std::string_view s);
 /// Parse "m/s2" (also "m/s^2", "mps2") | "g". Throws UsageError.
-[[nodiscard]] AccUnit parseAccUnit(std::string_view s);
+[[nodiscard]] ORIENT_API AccUnit parseAccUnit(std::string_view s);
 /// Parse "uT" (also "µT") | "nT" | "gauss" | "mG". Throws UsageError.
-[[nodiscard]] MagUnit parseMagUnit(std::string_view s);
+[[nodiscard]] ORIENT_API MagUnit parseMagUnit(std::string_view s);
 /// Parse "s" | "ms" | "us" | "ns". Throws UsageError.
-[[nodiscard]] TimeUnit parseTimeUnit(std::string_view s);
+[[nodiscard]] ORIENT_API TimeUnit parseTimeUnit(std::string_view s);
 
 /// Factor converting a value in the given unit to rad/s.
-[[nodiscard]] double toSiFactor(GyrUnit u) noexcept;
+[[nodiscard]] ORIENT_API double toSiFactor(GyrUnit u) noexcept;
 /// Factor converting a value in the given unit to m/s².
-[[nodiscard]] double toSiFactor(AccUnit u) noexcept;
+[[nodiscard]] ORIENT_API double toSiFactor(AccUnit u) noexcept;
 /// Factor converting a value in the given unit to µT.
-[[nodiscard]] double toSiFactor(MagUnit u) noexcept;
+[[nodiscard]] ORIENT_API double toSiFactor(MagUnit u) noexcept;
 /// Factor converting a value in the given unit to s.
-[[nodiscard]] double toSiFactor(TimeUnit u) noexcept;
+[[nodiscard]] ORIENT_API double toSiFactor(TimeUnit u) noexcept;
 
 // ---- CSV reader ---------------------------------------------------------------------------------------
 
@@ -133,10 +134,10 @@ enum class TimeUnit { Sec, MilliSec, MicroSec, NanoSec };
 enum class ImuColumn : int { T, GyrX, GyrY, GyrZ, AccX, AccY, AccZ, MagX, MagY, MagZ };
 inline constexpr std::size_t kNumImuColumns = 10;
 /// Logical names as used in column-mapping strings: t, gyr_x, gyr_y, gyr_z, acc_x, ..., mag_z.
-[[nodiscard]] std::string_view logicalColumnName(ImuColumn c) noexcept;
+[[nodiscard]] ORIENT_API std::string_view logicalColumnName(ImuColumn c) noexcept;
 
 /// Header name expected for each logical column (indexed by ImuColumn).
-struct ColumnMap {
+struct ORIENT_API ColumnMap {
   /// Defaults: t, gx, gy, gz, ax, ay, az, mx, my, mz.
   std::array<std::string, kNumImuColumns> names{"t", "gx", "gy", "gz", "ax", "ay", "az", "mx", "my", "mz"};
   [[nodiscard]] const std::string& operator[](ImuColumn c) const { return names[static_cast<int>(c)]; }
@@ -147,10 +148,10 @@ struct ColumnMap {
 /// names (see logicalColumnName); values are header names (trimmed). An empty spec returns `base`.
 /// Throws UsageError for an unknown logical name (listing the valid ones), a missing '=', an empty
 /// header name or a key given twice.
-[[nodiscard]] ColumnMap parseColumnMap(std::string_view spec, const ColumnMap& base = {});
+[[nodiscard]] ORIENT_API ColumnMap parseColumnMap(std::string_view spec, const ColumnMap& base = {});
 
 /// Options of CsvImuReader.
-struct CsvReadOptions {
+struct ORIENT_API CsvReadOptions {
   ColumnMap columns;                         ///< header names of the logical columns
   GyrUnit gyr_unit = GyrUnit::RadPerSec;     ///< unit of the gyroscope columns
   AccUnit acc_unit = AccUnit::MetrePerSec2;  ///< unit of the accelerometer columns
@@ -179,7 +180,7 @@ struct CsvReadOptions {
 /// Values are parsed with std::from_chars; "nan", "inf", "-inf" are accepted and passed through.
 /// Any problem throws DataError (exit 3) with display name, 1-based line and column; I/O failures
 /// throw IoError (exit 4).
-class CsvImuReader {
+class ORIENT_API CsvImuReader {
  public:
   /// Read from an existing stream (not owned; must outlive the reader). Reads the header now.
   /// @param display_name name used in error messages (e.g. the file name or "<stdin>").
@@ -224,7 +225,7 @@ using MatX3RowMajor = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using MatX4RowMajor = Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>;
 
 /// One BROAD trial (Laidig et al., Data 6(7), 2021, CC BY 4.0). IMU data in the sensor frame.
-struct BroadTrial {
+struct ORIENT_API BroadTrial {
   MatX3RowMajor imu_gyr;  ///< angular rate [rad/s], N×3
   MatX3RowMajor imu_acc;  ///< specific force [m/s²], N×3
   MatX3RowMajor imu_mag;  ///< magnetic field [µT], N×3
@@ -252,22 +253,22 @@ struct BroadTrial {
 /// instead of taking the calling program down; the next call forks a new reader. The arrays come
 /// back through an anonymous memory file (one copy; docs/performance.md). Calls from several
 /// threads are served one at a time.
-[[nodiscard]] BroadTrial readBroad(const std::string& path);
+[[nodiscard]] ORIENT_API BroadTrial readBroad(const std::string& path);
 
 /// readBroad() in the calling process, without the reader process: same results and errors, but a
 /// file that crashes libhdf5 crashes the caller, and it is not thread-safe (the HDF5 library is
 /// the serial build). For fuzzing (coverage must be seen in-process) and for callers that isolate
 /// the read themselves.
-[[nodiscard]] BroadTrial readBroadInProcess(const std::string& path);
+[[nodiscard]] ORIENT_API BroadTrial readBroadInProcess(const std::string& path);
 
 /// Read only imu_gyr / imu_acc / imu_mag and sampling_rate of a BROAD file as samples with
 /// t = i / sampling_rate and has_mag = true. Same errors and the same child process as readBroad.
-[[nodiscard]] std::vector<ImuSample> readBroadImu(const std::string& path);
+[[nodiscard]] ORIENT_API std::vector<ImuSample> readBroadImu(const std::string& path);
 
 // ---- writers --------------------------------------------------------------------------------------------
 
 /// Options of the row writers.
-struct WriteOptions {
+struct ORIENT_API WriteOptions {
   /// < 0: shortest representation that round-trips exactly (std::to_chars); >= 0: fixed notation with
   /// this many digits after the decimal point.
   int precision = -1;
@@ -278,7 +279,7 @@ struct WriteOptions {
 
 /// Generic writer of rows of doubles under fixed column names (the caller chooses the columns).
 /// Output errors (e.g. a closed pipe) throw IoError.
-class RowWriter {
+class ORIENT_API RowWriter {
  public:
   virtual ~RowWriter() = default;
   /// Write one row; values.size() must equal columns().size() (else UsageError).
@@ -305,7 +306,7 @@ class RowWriter {
 
 /// CSV: header line of column names, then one line per row; NaN / ±inf are written "nan", "inf",
 /// "-inf" (readable back by CsvImuReader).
-class CsvEstimateWriter : public RowWriter {
+class ORIENT_API CsvEstimateWriter : public RowWriter {
  public:
   /// @param name display name of the output for error messages.
   CsvEstimateWriter(std::ostream& out, std::vector<std::string> columns, WriteOptions opts = {},
@@ -314,7 +315,7 @@ class CsvEstimateWriter : public RowWriter {
 };
 
 /// JSON lines: one object per row, {"col":value,...}; non-finite values are written as null.
-class JsonLinesWriter : public RowWriter {
+class ORIENT_API JsonLinesWriter : public RowWriter {
  public:
   JsonLinesWriter(std::ostream& out, std::vector<std::string> columns, WriteOptions opts = {},
                   std::string name = "<output>");
@@ -327,10 +328,11 @@ class JsonLinesWriter : public RowWriter {
 /// Output formats of makeRowWriter.
 enum class OutputFormat { Csv, JsonLines };
 /// Parse "csv" | "jsonl" (also "json-lines", "ndjson"). Throws UsageError.
-[[nodiscard]] OutputFormat parseOutputFormat(std::string_view s);
+[[nodiscard]] ORIENT_API OutputFormat parseOutputFormat(std::string_view s);
 /// Create the writer for a format.
-[[nodiscard]] std::unique_ptr<RowWriter> makeRowWriter(OutputFormat format, std::ostream& out,
-                                                       std::vector<std::string> columns,
-                                                       WriteOptions opts = {}, std::string name = "<output>");
+[[nodiscard]] ORIENT_API std::unique_ptr<RowWriter> makeRowWriter(OutputFormat format, std::ostream& out,
+                                                                  std::vector<std::string> columns,
+                                                                  WriteOptions opts = {},
+                                                                  std::string name = "<output>");
 
 }  // namespace orient

@@ -17,12 +17,13 @@
 
 #include <optional>
 
+#include "orient/export.hpp"
 #include "orient/rotation.hpp"
 
 namespace orient {
 
 /// Tuning of the Madgwick filter.
-struct MadgwickParams {
+struct ORIENT_API MadgwickParams {
   /// Gradient-descent gain β [rad/s]: magnitude of the normalised correction step applied to the
   /// quaternion derivative (the corrective angular rate is about 2β). Madgwick's β = √(3/4)·ω_err links
   /// it to the gyroscope error ω_err; 0.1 is the common default.
@@ -39,7 +40,7 @@ struct MadgwickParams {
 /// @param mag_body magnetic field in the sensor frame [µT] (any positive scale).
 /// @return q_earth_body, or std::nullopt if `acc_body` is zero or non-finite.
 template <typename T>
-[[nodiscard]] std::optional<Quat<T>> accMagQuat(const Vec3<T>& acc_body, const Vec3<T>& mag_body);
+[[nodiscard]] ORIENT_API std::optional<Quat<T>> accMagQuat(const Vec3<T>& acc_body, const Vec3<T>& mag_body);
 
 /// Madgwick gradient-descent orientation filter (6D: gyro + acc, 9D: gyro + acc + mag).
 ///
@@ -56,7 +57,7 @@ template <typename T>
 /// update() allocates nothing.
 /// @tparam T float or double (explicitly instantiated in the library).
 template <typename T>
-class Madgwick {
+class ORIENT_API Madgwick {
  public:
   /// Filter with the given tuning, q = identity, not yet initialised.
   explicit Madgwick(const MadgwickParams& params = MadgwickParams{});

@@ -8,6 +8,7 @@
 // internally), time step s.
 #pragma once
 
+#include "orient/export.hpp"
 #include "orient/rotation.hpp"
 
 namespace orient {
@@ -20,7 +21,7 @@ namespace orient {
 /// time constant of roughly kp/ki (for ki ≪ kp²/4).
 /// The BROAD benchmark paper (Laidig et al. 2021) reports kp = 0.74, ki = 0.0012 as tuned for its
 /// recordings; the defaults here are kp = 0.5 and no bias estimation (ki = 0).
-struct MahonyParams {
+struct ORIENT_API MahonyParams {
   double kp = 0.5;  ///< proportional gain [rad/s per unit error]
   double ki = 0.0;  ///< integral (gyroscope-bias) gain [rad/s² per unit error]; 0 disables bias learning
 };
@@ -44,7 +45,7 @@ struct MahonyParams {
 /// measurements, so on a rotating sensor the estimate can lead the truth by up to one sample (|ω|·dt).
 /// @tparam T float or double (explicitly instantiated in the library).
 template <typename T>
-class Mahony {
+class ORIENT_API Mahony {
  public:
   /// Filter with the given tuning, q = identity, b̂ = 0, not yet initialised.
   explicit Mahony(const MahonyParams& params = MahonyParams{});

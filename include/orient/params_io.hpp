@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "orient/ekf21.hpp"
+#include "orient/export.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
 
@@ -34,7 +35,7 @@ enum class ParamKind {
 
 /// One field of a parameter struct P.
 template <typename P>
-struct ParamInfoT {
+struct ORIENT_API ParamInfoT {
   std::string name;         ///< field name, as in the C++ struct and in JSON / --set
   std::string unit;         ///< unit ("rad/s/√Hz", "s", "1" for dimensionless, "" for bool / frame)
   std::string description;  ///< one-line description
@@ -50,64 +51,65 @@ struct ParamInfoT {
 using ParamInfo = ParamInfoT<Ekf21Params>;
 
 /// Every field of Ekf21Params, in declaration order.
-[[nodiscard]] const std::vector<ParamInfo>& ekf21ParamTable();
+[[nodiscard]] ORIENT_API const std::vector<ParamInfo>& ekf21ParamTable();
 /// Every field of MadgwickParams.
-[[nodiscard]] const std::vector<ParamInfoT<MadgwickParams>>& madgwickParamTable();
+[[nodiscard]] ORIENT_API const std::vector<ParamInfoT<MadgwickParams>>& madgwickParamTable();
 /// Every field of MahonyParams.
-[[nodiscard]] const std::vector<ParamInfoT<MahonyParams>>& mahonyParamTable();
+[[nodiscard]] ORIENT_API const std::vector<ParamInfoT<MahonyParams>>& mahonyParamTable();
 
 /// The table of P (one of Ekf21Params, MadgwickParams, MahonyParams).
 template <typename P>
-[[nodiscard]] const std::vector<ParamInfoT<P>>& paramTable();
+[[nodiscard]] ORIENT_API const std::vector<ParamInfoT<P>>& paramTable();
 
 /// Entry of `name` in P's table, or nullptr.
 template <typename P>
-[[nodiscard]] const ParamInfoT<P>* findParam(std::string_view name);
+[[nodiscard]] ORIENT_API const ParamInfoT<P>* findParam(std::string_view name);
 
 /// Comma-separated list of P's parameter names (for messages).
 template <typename P>
-[[nodiscard]] std::string paramNames();
+[[nodiscard]] ORIENT_API std::string paramNames();
 
 /// Set a field from its textual value (see the header comment). Throws UsageError on an unknown name
 /// (listing the valid names), an unparsable value, or an out-of-range value (giving the range).
-void setParam(Ekf21Params& p, std::string_view name, std::string_view value);
-void setParam(MadgwickParams& p, std::string_view name, std::string_view value);
-void setParam(MahonyParams& p, std::string_view name, std::string_view value);
+ORIENT_API void setParam(Ekf21Params& p, std::string_view name, std::string_view value);
+ORIENT_API void setParam(MadgwickParams& p, std::string_view name, std::string_view value);
+ORIENT_API void setParam(MahonyParams& p, std::string_view name, std::string_view value);
 
 /// Set a field from a double (bool: 0/1, frame: 0/1), range-checked. Throws UsageError as setParam.
 template <typename P>
-void setParamValue(P& p, std::string_view name, double value);
+ORIENT_API void setParamValue(P& p, std::string_view name, double value);
 
 /// Textual value of a field ("0.005", "nan", "true", "enu"); round-trips through setParam exactly.
 /// Throws UsageError on an unknown name.
 template <typename P>
-[[nodiscard]] std::string getParamString(const P& p, std::string_view name);
+[[nodiscard]] ORIENT_API std::string getParamString(const P& p, std::string_view name);
 
 /// Parse "name=value" and apply it with setParam. Throws UsageError on a missing '='.
 template <typename P>
-void applyParamAssignment(P& p, std::string_view assignment);
+ORIENT_API void applyParamAssignment(P& p, std::string_view assignment);
 
 /// Read a parameter file (flat JSON object) on top of the defaults. Throws IoError / UsageError.
 template <typename P = Ekf21Params>
-[[nodiscard]] P loadParamsJson(const std::string& path);
+[[nodiscard]] ORIENT_API P loadParamsJson(const std::string& path);
 
 /// Apply a parameter file on top of `p` (fields not in the file are kept).
 template <typename P>
-void applyParamsJson(P& p, const std::string& path);
+ORIENT_API void applyParamsJson(P& p, const std::string& path);
 
 /// Apply JSON text (flat object) on top of `p`; `display_name` prefixes error messages.
 template <typename P>
-void applyParamsJsonText(P& p, std::string_view json_text, std::string_view display_name = "<json>");
+ORIENT_API void applyParamsJsonText(P& p, std::string_view json_text,
+                                    std::string_view display_name = "<json>");
 
 /// Plain JSON {"name": value, ...} (pretty-printed, NaN as null, frame as "enu"/"ned"); readable back
 /// by loadParamsJson, bit-exactly (doubles are written in shortest round-trip form).
-[[nodiscard]] std::string paramsToJson(const Ekf21Params& p);
-[[nodiscard]] std::string paramsToJson(const MadgwickParams& p);
-[[nodiscard]] std::string paramsToJson(const MahonyParams& p);
+[[nodiscard]] ORIENT_API std::string paramsToJson(const Ekf21Params& p);
+[[nodiscard]] ORIENT_API std::string paramsToJson(const MadgwickParams& p);
+[[nodiscard]] ORIENT_API std::string paramsToJson(const MahonyParams& p);
 
 /// Annotated JSON {"name": {"value": v, "unit": u, "description": d, "min": a, "max": b}, ...}
 /// (min/max only for Double fields; an infinite bound as null; "nan_means": "estimate" where NaN is valid).
 template <typename P>
-[[nodiscard]] std::string paramsToAnnotatedJson(const P& p);
+[[nodiscard]] ORIENT_API std::string paramsToAnnotatedJson(const P& p);
 
 }  // namespace orient

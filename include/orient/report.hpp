@@ -33,6 +33,7 @@
 
 #include "orient/analysis.hpp"
 #include "orient/ekf21.hpp"
+#include "orient/export.hpp"
 #include "orient/io.hpp"
 #include "orient/metrics.hpp"
 
@@ -43,7 +44,7 @@ namespace orient {
 // ------------------------------------------------------------------------------------------------
 
 /// A whole IMU recording held in memory, one row per sample (SI units, sensor frame).
-struct Recording {
+struct ORIENT_API Recording {
   std::vector<double> t;   ///< time stamps (s), strictly increasing
   MatX3RowMajor gyr_body;  ///< angular rate (rad/s), N×3
   MatX3RowMajor acc_body;  ///< specific force (m/s²), N×3
@@ -56,16 +57,16 @@ struct Recording {
 
 /// Sample rate (Hz) from time stamps (s): 1 / median(t[i+1] − t[i]).
 /// @throws DataError if fewer than 2 stamps, or the median difference is not positive and finite.
-[[nodiscard]] double estimateSampleRate(std::span<const double> t);
+[[nodiscard]] ORIENT_API double estimateSampleRate(std::span<const double> t);
 
 /// Gather samples into a Recording (fs_hz from estimateSampleRate()). The recording has a
 /// magnetometer iff every sample has one. @param name display name for error messages.
 /// @throws DataError if fewer than 2 samples or the time stamps give no valid sample rate.
-[[nodiscard]] Recording makeRecording(std::span<const ImuSample> samples,
-                                      const std::string& name = "<input>");
+[[nodiscard]] ORIENT_API Recording makeRecording(std::span<const ImuSample> samples,
+                                                 const std::string& name = "<input>");
 
 /// Every per-sample output of one Ekf21 run (one row per sample of the recording).
-struct FilterTrace {
+struct ORIENT_API FilterTrace {
   MatX4RowMajor quat;                ///< q_earth_body [w x y z] in Params::frame, N×4
   MatX3RowMajor euler_deg;           ///< roll, pitch, yaw (ZYX) in Params::frame (deg), N×3
   MatX3RowMajor rate_body;           ///< ω = gyr − x_g, eq. (21) (rad/s), N×3
@@ -87,9 +88,9 @@ struct FilterTrace {
 /// @param q0 if given, Ekf21::setInitialOrientation(*q0, q0_sigma_rad) before the first sample
 ///           (sensor-to-earth in params.frame); otherwise the filter initialises itself (§3.8).
 /// @throws std::invalid_argument if the recording is empty or its matrices differ in length.
-[[nodiscard]] FilterTrace runEkf21Trace(const Recording& rec, const Ekf21Params& params = {},
-                                        const std::optional<Quat<double>>& q0 = std::nullopt,
-                                        double q0_sigma_rad = 0.2);
+[[nodiscard]] ORIENT_API FilterTrace runEkf21Trace(const Recording& rec, const Ekf21Params& params = {},
+                                                   const std::optional<Quat<double>>& q0 = std::nullopt,
+                                                   double q0_sigma_rad = 0.2);
 
 // ------------------------------------------------------------------------------------------------
 // Raw vs filtered analysis (orient analyze)
@@ -98,12 +99,12 @@ struct FilterTrace {
 /// The three sensors, in this order (index of AnalysisScope::sensors).
 enum class SensorKind : int { Gyr = 0, Acc = 1, Mag = 2 };
 /// "gyr", "acc", "mag".
-[[nodiscard]] const char* sensorName(SensorKind s) noexcept;
+[[nodiscard]] ORIENT_API const char* sensorName(SensorKind s) noexcept;
 /// "rad/s", "m/s^2", "uT".
-[[nodiscard]] const char* sensorUnit(SensorKind s) noexcept;
+[[nodiscard]] ORIENT_API const char* sensorUnit(SensorKind s) noexcept;
 
 /// Options of analyzeRecording.
-struct AnalysisOptions {
+struct ORIENT_API AnalysisOptions {
   /// PSD / band / histogram options. Default Welch window 256 samples (clamped to the shortest still
   /// stretch), Hann, 50 % overlap, per-window mean removed; band [1 Hz, fs/2]; 64 bins.
   /// Histograms span each signal's own range (raw and filtered differ by bias / gravity).
@@ -125,7 +126,7 @@ struct AnalysisOptions {
 };
 
 /// One axis of one sensor in one scope.
-struct AxisAnalysis {
+struct ORIENT_API AxisAnalysis {
   AxisComparison cmp;  ///< stats, PSDs, histograms and noise_reduction_db (over the band)
   /// Mean-square reduction including the DC / mean (bias, gravity):
   /// 10·log10(mean(raw²) / mean(filtered²)) over the analysed samples (dB).
@@ -135,7 +136,7 @@ struct AxisAnalysis {
 };
 
 /// The analysis over one set of samples: the still stretches, or the whole recording.
-struct AnalysisScope {
+struct ORIENT_API AnalysisScope {
   bool valid = false;             ///< false if there is nothing to analyse (no still stretch found)
   std::size_t samples = 0;        ///< samples analysed
   std::vector<Segment> segments;  ///< sample ranges analysed
@@ -146,7 +147,7 @@ struct AnalysisScope {
 };
 
 /// What `orient analyze` computes.
-struct AnalysisResult {
+struct ORIENT_API AnalysisResult {
   double fs_hz = 0.0;       ///< sample rate (Hz)
   std::size_t samples = 0;  ///< samples in the recording
   double duration_s = 0.0;  ///< t.back() − t.front() (s)
@@ -160,18 +161,18 @@ struct AnalysisResult {
 /// Raw against filtered signals of every sensor and axis, on the still stretches and on the whole
 /// recording. `trace` must come from the same recording (e.g. runEkf21Trace(rec, ...)).
 /// @throws std::invalid_argument if the lengths differ or the recording is too short to analyse.
-[[nodiscard]] AnalysisResult analyzeRecording(const Recording& rec, const FilterTrace& trace,
-                                              const AnalysisOptions& options = {});
+[[nodiscard]] ORIENT_API AnalysisResult analyzeRecording(const Recording& rec, const FilterTrace& trace,
+                                                         const AnalysisOptions& options = {});
 
 /// JSON document of an analysis; layout in docs/cli.md ("orient analyze"). At least
 /// {"gyr"|"acc"|"mag": {"x"|"y"|"z": {"noise_reduction_db": ...}}} (the still value when still
 /// stretches exist, else the whole-recording value). @param with_series also include the PSDs (dB)
 /// and the histograms of every axis and scope. @param indent JSON indent (−1 = compact).
-[[nodiscard]] std::string analysisJson(const AnalysisResult& result, bool with_series = false,
-                                       int indent = 2);
+[[nodiscard]] ORIENT_API std::string analysisJson(const AnalysisResult& result, bool with_series = false,
+                                                  int indent = 2);
 
 /// Human-readable table of the noise-power reductions (dB) per sensor, axis and scope.
-[[nodiscard]] std::string formatAnalysisTable(const AnalysisResult& result);
+[[nodiscard]] ORIENT_API std::string formatAnalysisTable(const AnalysisResult& result);
 
 /// Per-sample CSV of a recording and its trace, for plotting. Columns:
 /// t, gyr_x..z, acc_x..z, mag_x..z, rate_x..z, lin_acc_x..z, field_x..z, qw, qx, qy, qz, roll_deg,
@@ -180,21 +181,21 @@ struct AnalysisResult {
 /// err_heading_deg, err_inclination_deg, err_mask (1 = row scored). NaN written as "nan".
 /// @param stride write every stride-th row (≥ 1), to keep plots light.
 /// @throws std::invalid_argument on length mismatch or stride 0; IoError if the stream fails.
-void writeTraceCsv(std::ostream& out, const Recording& rec, const FilterTrace& trace,
-                   const ErrorSeries* errors = nullptr, std::span<const std::uint8_t> error_mask = {},
-                   std::size_t stride = 1);
+ORIENT_API void writeTraceCsv(std::ostream& out, const Recording& rec, const FilterTrace& trace,
+                              const ErrorSeries* errors = nullptr,
+                              std::span<const std::uint8_t> error_mask = {}, std::size_t stride = 1);
 
 // ------------------------------------------------------------------------------------------------
 // Initial-orientation sensitivity (orient sensitivity)
 // ------------------------------------------------------------------------------------------------
 
 /// The paper's wrong initial quaternion [0.85, 0.03, 0.05, 0.02] (§5, Figure 19), normalised.
-[[nodiscard]] Quat<double> paperWrongInitialQuat();
+[[nodiscard]] ORIENT_API Quat<double> paperWrongInitialQuat();
 /// The paper's proper initial quaternion [0.9998, 0.0108, 0.0184, 0] (§5), normalised.
-[[nodiscard]] Quat<double> paperProperInitialQuat();
+[[nodiscard]] ORIENT_API Quat<double> paperProperInitialQuat();
 
 /// One starting orientation of the sensitivity study.
-struct SensitivityStart {
+struct ORIENT_API SensitivityStart {
   /// Absolute: the initial q_earth_body (params.frame). Relative: a rotation δ applied in the earth
   /// frame to the correct run's first estimate q_c, q0 = δ ⊗ q_c (so that a wrong start of a known size
   /// can be tried on any recording).
@@ -206,16 +207,16 @@ struct SensitivityStart {
 /// Starts tried when none is given: the paper's wrong quaternion as given (absolute); the paper's
 /// perturbation, proper → wrong (paperWrongInitialQuat() ⊗ paperProperInitialQuat()⁻¹, about 8°),
 /// applied to the correct start; a 90° roll error and a 180° yaw error (both relative).
-[[nodiscard]] std::vector<SensitivityStart> defaultSensitivityStarts();
+[[nodiscard]] ORIENT_API std::vector<SensitivityStart> defaultSensitivityStarts();
 
 /// Options of sensitivityStudy.
-struct SensitivityOptions {
+struct ORIENT_API SensitivityOptions {
   std::vector<double> thresholds_deg{1.0, 5.0};  ///< convergence thresholds (deg), each > 0
   double q0_sigma_rad = 0.2;  ///< initial std of a given orientation, passed to setInitialOrientation (rad)
 };
 
 /// One run from a given initial orientation.
-struct SensitivityRun {
+struct ORIENT_API SensitivityRun {
   SensitivityStart start;       ///< the start as given (q normalised)
   Quat<double> q0;              ///< initial orientation used (normalised, sensor-to-earth, params.frame)
   double initial_diff_deg = 0;  ///< angle between q0 and the correct run's first estimate (deg)
@@ -231,7 +232,7 @@ struct SensitivityRun {
 };
 
 /// Result of sensitivityStudy.
-struct SensitivityResult {
+struct ORIENT_API SensitivityResult {
   std::vector<double> t;               ///< time (s) relative to the first sample
   std::vector<double> thresholds_deg;  ///< thresholds used (deg)
   MatX4RowMajor correct_quat;          ///< the correct run's q_earth_body [w x y z], N×4
@@ -242,22 +243,23 @@ struct SensitivityResult {
 /// (Ekf21::setInitialOrientation), and measure how fast each converges to the correct run.
 /// @throws std::invalid_argument if `starts` is empty, a quaternion has zero norm or is not finite, or
 ///         a threshold is not positive.
-[[nodiscard]] SensitivityResult sensitivityStudy(const Recording& rec, const Ekf21Params& params,
-                                                 std::span<const SensitivityStart> starts,
-                                                 const SensitivityOptions& options = {});
+[[nodiscard]] ORIENT_API SensitivityResult sensitivityStudy(const Recording& rec, const Ekf21Params& params,
+                                                            std::span<const SensitivityStart> starts,
+                                                            const SensitivityOptions& options = {});
 
 /// Table with one row per run: q0, initial difference, settle time per threshold, final and max
 /// difference, with its heading / inclination split (deg, s; "never" for NaN settle times).
-[[nodiscard]] std::string formatSensitivityTable(const SensitivityResult& result);
+[[nodiscard]] ORIENT_API std::string formatSensitivityTable(const SensitivityResult& result);
 /// JSON {"thresholds_deg": [...], "duration_s": ..., "runs": [{"label", "relative", "q": [w,x,y,z] as
 /// given, "q0": [w,x,y,z] used, "initial_diff_deg",
 /// "settle_time_s": {"1": s|null, "5": ...}, "final_diff_deg", "final_heading_diff_deg",
 /// "final_inclination_diff_deg", "max_diff_deg"}]}.
-[[nodiscard]] std::string sensitivityJson(const SensitivityResult& result, int indent = 2);
+[[nodiscard]] ORIENT_API std::string sensitivityJson(const SensitivityResult& result, int indent = 2);
 /// Summary CSV, header `run,relative,qw,qx,qy,qz,initial_diff_deg,settle_<thr>deg_s...,final_diff_deg, (q =
 /// the q0 used) final_heading_diff_deg,final_inclination_diff_deg,max_diff_deg`.
-void writeSensitivityCsv(const SensitivityResult& result, std::ostream& out);
+ORIENT_API void writeSensitivityCsv(const SensitivityResult& result, std::ostream& out);
 /// Per-sample CSV, header `t,diff_0_deg,diff_1_deg,...` (one column per run), every stride-th row.
-void writeSensitivitySeriesCsv(const SensitivityResult& result, std::ostream& out, std::size_t stride = 1);
+ORIENT_API void writeSensitivitySeriesCsv(const SensitivityResult& result, std::ostream& out,
+                                          std::size_t stride = 1);
 
 }  // namespace orient

@@ -19,6 +19,14 @@
 #include <cmath>
 #include <numbers>
 
+#include "orient/export.hpp"
+
+// Layouts of the public classes (orient/export.hpp): liborient's static alignment, or an error.
+#if EIGEN_MAX_STATIC_ALIGN_BYTES != ORIENT_EIGEN_STATIC_ALIGN
+#error \
+    "EIGEN_MAX_STATIC_ALIGN_BYTES differs from liborient's (16): link orient::orient with CMake or compile with -DEIGEN_MAX_STATIC_ALIGN_BYTES=16"
+#endif
+
 namespace orient {
 
 template <typename T>

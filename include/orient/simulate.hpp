@@ -13,27 +13,28 @@
 #include <string>
 #include <vector>
 
+#include "orient/export.hpp"
 #include "orient/rotation.hpp"
 
 namespace orient {
 
 /// A magnetic disturbance: `field_earth` (µT, ENU) added to the earth field between t_start and
 /// t_end (s), ramped in and out over `ramp` s.
-struct SimMagDisturbance {
+struct ORIENT_API SimMagDisturbance {
   double t_start = 0, t_end = 0, ramp = 0.5;
   Vec3<double> field_earth = Vec3<double>::Zero();
 };
 
 /// An external (linear) acceleration: shaking a_n(t) = amplitude · dir · sin(2π f t) between
 /// t_start and t_end, with the direction `dir_earth` (normalised) in ENU.
-struct SimShaking {
+struct ORIENT_API SimShaking {
   double t_start = 0, t_end = 0;
   double amplitude = 0;  ///< m/s²
   double frequency = 3;  ///< Hz
   Vec3<double> dir_earth = Vec3<double>(1, 0, 0);
 };
 
-struct SimConfig {
+struct ORIENT_API SimConfig {
   double rate_hz = 100;    ///< sampling rate, Hz
   double duration = 60;    ///< s
   std::uint64_t seed = 1;  ///< random seed (the output is a deterministic function of the config)
@@ -62,12 +63,12 @@ struct SimConfig {
   std::vector<SimShaking> shaking;
 };
 
-struct SimSample {
+struct ORIENT_API SimSample {
   double t = 0;
   Vec3<double> gyr_body, acc_body, mag_body;
 };
 
-struct SimTruth {
+struct ORIENT_API SimTruth {
   double t = 0;
   Quat<double> q_earth_body;  ///< ENU
   Vec3<double> rate_body;     ///< rad/s
@@ -77,19 +78,19 @@ struct SimTruth {
   bool still = false;          ///< a rest phase
 };
 
-struct SimResult {
+struct ORIENT_API SimResult {
   SimConfig config;
   std::vector<SimSample> imu;
   std::vector<SimTruth> truth;
 };
 
 /// Runs the simulation. Throws std::invalid_argument for a non-positive rate or duration.
-SimResult simulate(const SimConfig& config);
+ORIENT_API SimResult simulate(const SimConfig& config);
 
 /// Named scenarios used by the tests and `orient simulate --scenario`:
 /// "still", "brisk", "magdist", "shaking", "slow". Throws std::invalid_argument for an unknown name.
-SimConfig simScenario(const std::string& name);
+ORIENT_API SimConfig simScenario(const std::string& name);
 /// The names simScenario() accepts.
-std::vector<std::string> simScenarioNames();
+ORIENT_API std::vector<std::string> simScenarioNames();
 
 }  // namespace orient

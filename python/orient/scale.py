@@ -44,29 +44,39 @@ def expand_inputs(paths):
     return out
 
 
-def _output_name(path, out_dir, taken):
-    """out_dir/<stem>.est.csv, with _2, _3, ... when two inputs share a stem."""
+#: Output formats of :func:`run_files` and the file suffix of each.
+OUTPUT_FORMATS = {"npz": ".est.npz", "csv": ".est.csv"}
+
+
+def _output_name(path, out_dir, taken, output):
+    """out_dir/<stem>.est.npz (or .est.csv), with _2, _3, ... when two inputs share a stem."""
     stem = Path(path).stem
     name, k = stem, 1
     while name in taken:
         k += 1
         name = f"{stem}_{k}"
     taken.add(name)
-    return str(Path(out_dir) / f"{name}.est.csv")
+    return str(Path(out_dir) / (name + OUTPUT_FORMATS[output]))
 
 
 def _write_estimate(path, t, result):
-    """CSV: t, quaternion [w x y z], roll/pitch/yaw [deg] (and flags for Ekf21), 17 significant
-    digits (every double round-trips)."""
-    cols = [t[:, None], result["quat"], result["euler_deg"]]
-    names = ["t", "qw", "qx", "qy", "qz", "roll_deg", "pitch_deg", "yaw_deg"]
-    fmt = ["%.17g"] * 8
-    if "flags" in result:
-        cols.append(result["flags"][:, None].astype(np.float64))
-        names.append("flags")
-        fmt.append("%d")
+    """``.npz``: ``t`` and every array of the filter's ``update_batch`` result, exact. ``.csv``: t,
+    quaternion [w x y z], roll/pitch/yaw [deg] (and flags for Ekf21), 17 significant digits (every
+    double round-trips; numpy's text writer makes this the slow format). Written to a temporary
+    name and renamed, so a file that exists is complete."""
     tmp = path + ".part"
-    np.savetxt(tmp, np.hstack(cols), delimiter=",", header=",".join(names), comments="", fmt=fmt)
+    if path.endswith(".npz"):
+        with open(tmp, "wb") as f:
+            np.savez(f, t=t, **result)
+    else:
+        cols = [t[:, None], result["quat"], result["euler_deg"]]
+        names = ["t", "qw", "qx", "qy", "qz", "roll_deg", "pitch_deg", "yaw_deg"]
+        fmt = ["%.17g"] * 8
+        if "flags" in result:
+            cols.append(result["flags"][:, None].astype(np.float64))
+            names.append("flags")
+            fmt.append("%d")
+        np.savetxt(tmp, np.hstack(cols), delimiter=",", header=",".join(names), comments="", fmt=fmt)
     os.replace(tmp, path)
 
 
@@ -78,7 +88,7 @@ def run_file(path, out_path=None, filter="ekf21", use_mag=True, **params):
     ``inclination_deg`` (RMSE) and ``n`` (samples scored), the figures of ``orient eval``. A CSV
     file is read as ``orient run`` reads it (default column names, SI units; dt from the time
     stamps) and has no reference (the figures are NaN, ``n`` = 0). The estimate goes to
-    ``out_path`` (CSV, see :func:`run_files`) unless it is None.
+    ``out_path`` (``.npz`` or ``.csv``, see :func:`run_files`) unless it is None.
     """
     path = str(path)
     t0 = time.perf_counter()
@@ -113,10 +123,12 @@ def run_file(path, out_path=None, filter="ekf21", use_mag=True, **params):
         e = _orient.rmse(_orient.errors(r["quat"], d["opt_quat"]), d["movement"])
         row.update(total_deg=float(e["total_deg"]), heading_deg=float(e["heading_deg"]),
                    inclination_deg=float(e["inclination_deg"]), n=int(e["n"]))
+    t_score = time.perf_counter()
     if out_path:
         _write_estimate(out_path, d["t"], r)
     t_end = time.perf_counter()
-    row.update(read_s=t_read - t0, filter_s=t_filter - t_read, write_s=t_end - t_filter, seconds=t_end - t0)
+    row.update(read_s=t_read - t0, filter_s=t_filter - t_read, score_s=t_score - t_filter,
+               write_s=t_end - t_score, seconds=t_end - t0)
     return row
 
 
@@ -124,13 +136,16 @@ def run_file(path, out_path=None, filter="ekf21", use_mag=True, **params):
 FIGURE_KEYS = ("file", "samples", "total_deg", "heading_deg", "inclination_deg", "n")
 
 
-def run_files(paths, out_dir=None, client=None, filter="ekf21", use_mag=True, **params):
+def run_files(paths, out_dir=None, client=None, filter="ekf21", use_mag=True, output="npz", **params):
     """Run ``filter`` over every recording in ``paths`` and return one summary table.
 
     ``paths``: files and directories (see :func:`expand_inputs`), CSV or BROAD HDF5.
-    ``out_dir``: the estimate of ``<dir>/<stem>.<ext>`` is written to ``out_dir/<stem>.est.csv``
-    (columns t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg[, flags], values in round-trip form;
-    ``_2``, ``_3``... appended when stems repeat); None writes nothing. On a cluster both the
+    ``out_dir``: the estimate of ``<dir>/<stem>.<ext>`` is written to ``out_dir/<stem>.est.npz``
+    (``output='npz'``: arrays ``t``, ``quat``, ``euler_deg``, ... as returned by the filter's
+    ``update_batch``, read back with ``np.load``) or ``out_dir/<stem>.est.csv`` (``output='csv'``:
+    columns t, qw, qx, qy, qz, roll_deg, pitch_deg, yaw_deg[, flags] in round-trip form, about
+    7× the cost of the filter); ``_2``, ``_3``... are appended when stems repeat. None writes
+    nothing. On a cluster both the
     inputs and ``out_dir`` must be paths every worker sees (a shared file system).
     ``client``: a ``dask.distributed.Client``; each recording becomes one task (``pure=False``, so
     a repeated call runs again) and a failed task raises here with the worker's exception.
@@ -139,15 +154,17 @@ def run_files(paths, out_dir=None, client=None, filter="ekf21", use_mag=True, **
 
     Returns a list of dicts, one per recording in input order, with ``file``, ``samples``,
     ``output``, the BROAD figures ``total_deg``, ``heading_deg``, ``inclination_deg`` (RMSE over
-    the movement phase, degrees; NaN without a reference) and ``n``, and the timings ``read_s``,
-    ``filter_s``, ``write_s``, ``seconds`` of the job. :func:`summary_array` turns it into a numpy
-    structured array.
+    the movement phase, degrees; NaN without a reference) and ``n``, and the timings of the job
+    (wall clock, s): ``read_s``, ``filter_s``, ``score_s``, ``write_s`` and their sum ``seconds``.
+    :func:`summary_array` turns it into a numpy structured array.
     """
     files = expand_inputs(paths)
+    if output not in OUTPUT_FORMATS:
+        raise _orient.UsageError(f"unknown output format '{output}' (valid: {', '.join(OUTPUT_FORMATS)})")
     if out_dir is not None:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
     taken = set()
-    outs = [_output_name(p, out_dir, taken) if out_dir is not None else None for p in files]
+    outs = [_output_name(p, out_dir, taken, output) if out_dir is not None else None for p in files]
     kwargs = dict(filter=filter, use_mag=use_mag, **params)
     if filter in _FILTERS:  # parameter errors raise here, once, not in every task
         _FILTERS[filter](100.0, **params)
@@ -166,5 +183,5 @@ def summary_array(rows):
     owidth = max([1] + [len(r["output"]) for r in rows])
     dtype = [("file", f"U{width}"), ("samples", "i8"), ("output", f"U{owidth}"), ("total_deg", "f8"),
              ("heading_deg", "f8"), ("inclination_deg", "f8"), ("n", "i8"), ("read_s", "f8"),
-             ("filter_s", "f8"), ("write_s", "f8"), ("seconds", "f8")]
+             ("filter_s", "f8"), ("score_s", "f8"), ("write_s", "f8"), ("seconds", "f8")]
     return np.array([tuple(r[k] for k, _ in dtype) for r in rows], dtype=dtype)

@@ -30,7 +30,7 @@ def test_csv_serial_writes_estimates(tmp_path, sim):
     b.parent.mkdir()
     write_imu_csv(a, sim["t"], sim["gyr"], sim["acc"], sim["mag"])
     write_imu_csv(b, sim["t"][:500], sim["gyr"][:500], sim["acc"][:500])  # 6D, shorter
-    rows = orient.run_files([a, b], tmp_path / "out")
+    rows = orient.run_files([a, b], tmp_path / "out", output="csv")
     assert [r["file"] for r in rows] == [str(a), str(b)]
     assert [r["samples"] for r in rows] == [len(sim["t"]), 500]
     # same stem twice: distinct output names
@@ -47,6 +47,12 @@ def test_csv_serial_writes_estimates(tmp_path, sim):
     np.testing.assert_array_equal(est[:, 8], ref["flags"])
     with open(rows[0]["output"]) as f:
         assert f.readline().strip() == "t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg,flags"
+    # npz: every array of the batch result, exact
+    rows_npz = orient.run_files([a], tmp_path / "npz")
+    with np.load(rows_npz[0]["output"]) as z:
+        np.testing.assert_array_equal(z["quat"], ref["quat"])
+        np.testing.assert_array_equal(z["bias_gyr"], ref["bias_gyr"])
+        np.testing.assert_array_equal(z["t"], d["t"])
     s = orient.summary_array(rows)
     assert s["samples"].tolist() == [len(sim["t"]), 500] and s.dtype.names[0] == "file"
 
@@ -60,6 +66,8 @@ def test_directory_and_errors(tmp_path, sim):
         orient.run_files([tmp_path / "missing.csv"])
     with pytest.raises(orient.UsageError, match="unknown filter"):
         orient.run_files(tmp_path, filter="kalman")
+    with pytest.raises(orient.UsageError, match="output format"):
+        orient.run_files(tmp_path, tmp_path / "o", output="xlsx")
     with pytest.raises(TypeError):
         orient.run_files(tmp_path, no_such_param=1.0)
     bad = tmp_path / "bad" / "b.csv"
@@ -88,5 +96,7 @@ def test_broad_figures_and_dask_equal_serial(tmp_path, shared_dir):
     for a, b in zip(serial, dist):
         for k in FIGURES:
             assert _same_bits(a[k], b[k]), (a["file"], k, a[k], b[k])
-        with open(a["output"], "rb") as fa, open(b["output"], "rb") as fb:
-            assert fa.read() == fb.read()
+        with np.load(a["output"]) as za, np.load(b["output"]) as zb:
+            assert sorted(za.files) == sorted(zb.files) and "quat" in za.files
+            for k in za.files:
+                assert za[k].tobytes() == zb[k].tobytes(), (a["file"], k)
