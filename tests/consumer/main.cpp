@@ -136,7 +136,8 @@ int main() {
     g.updateBatch(in, out);
     std::vector<orient::Quat<float>> q(n), qlib(n);
     for (std::size_t i = 0; i < n; ++i) {
-      f.update(Eigen::Map<const Eigen::Vector3f>(&gyr_f[3 * i]), Eigen::Map<const Eigen::Vector3f>(&acc_f[3 * i]),
+      f.update(Eigen::Map<const Eigen::Vector3f>(&gyr_f[3 * i]),
+               Eigen::Map<const Eigen::Vector3f>(&acc_f[3 * i]),
                Eigen::Map<const Eigen::Vector3f>(&mag_f[3 * i]), float(dt));
       q[i] = f.quaternion();
       qlib[i] = orient::Quat<float>(qb[4 * i], qb[4 * i + 1], qb[4 * i + 2], qb[4 * i + 3]);
