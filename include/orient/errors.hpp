@@ -16,6 +16,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "orient/export.hpp"
+
 namespace orient {
 
 /// Process exit codes of the orient tools, by error class.
@@ -26,7 +28,7 @@ inline constexpr int kExitData = 3;     ///< input readable but its content is w
 inline constexpr int kExitIo = 4;       ///< file missing, unreadable or not writable (IoError)
 
 /// Common base of orient's typed exceptions; exit_code() tells the CLI which exit status to use.
-class Error : public std::runtime_error {
+class ORIENT_API Error : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
   /// Exit status for this error class (kExitUsage, kExitData, kExitIo).
@@ -34,7 +36,7 @@ class Error : public std::runtime_error {
 };
 
 /// Bad option value (unit name, column mapping, ...). Exit code 2.
-class UsageError : public Error {
+class ORIENT_API UsageError : public Error {
  public:
   using Error::Error;
   [[nodiscard]] int exit_code() const noexcept override { return kExitUsage; }
@@ -42,7 +44,7 @@ class UsageError : public Error {
 
 /// The input could be read but its content is not what was expected. Exit code 3.
 /// what() reads "FILE:LINE: column C (NAME): MESSAGE" (parts omitted when unknown).
-class DataError : public Error {
+class ORIENT_API DataError : public Error {
  public:
   /// @param file display name of the input; @param line 1-based line number (0 = not applicable);
   /// @param column 1-based field index (0 = not applicable); @param column_name header name ("" if
@@ -69,7 +71,7 @@ class DataError : public Error {
 
 /// A file is missing, is a directory, cannot be opened, read or written. Exit code 4.
 /// what() reads "FILE: MESSAGE".
-class IoError : public Error {
+class ORIENT_API IoError : public Error {
  public:
   IoError(std::string file, std::string message);
   [[nodiscard]] int exit_code() const noexcept override { return kExitIo; }
@@ -82,13 +84,13 @@ class IoError : public Error {
 /// A calibration cannot be computed (too few or degenerate samples, an implausible fit) or a
 /// calibration file is invalid or cannot be written. what() says what is wrong and, for files,
 /// names the file. Exit code 3, as for other input whose content is unfit.
-class CalibrationError : public Error {
+class ORIENT_API CalibrationError : public Error {
  public:
   using Error::Error;
   [[nodiscard]] int exit_code() const noexcept override { return kExitData; }
 };
 
 /// Exit status for any exception: Error::exit_code() for orient errors, kExitFailure otherwise.
-[[nodiscard]] int exitCodeFor(const std::exception& e) noexcept;
+[[nodiscard]] ORIENT_API int exitCodeFor(const std::exception& e) noexcept;
 
 }  // namespace orient

@@ -7,6 +7,7 @@
 
 #include <optional>
 
+#include "orient/export.hpp"
 #include "orient/rotation.hpp"
 
 namespace orient {
@@ -21,7 +22,7 @@ namespace orient {
 /// @param mag_body magnetic field in the sensor frame [µT] (any positive scale).
 /// @return q_earth_body, or std::nullopt if `acc_body` is zero or non-finite.
 template <typename T>
-[[nodiscard]] std::optional<Quat<T>> accMagQuat(const Vec3<T>& acc_body, const Vec3<T>& mag_body);
+[[nodiscard]] ORIENT_API std::optional<Quat<T>> accMagQuat(const Vec3<T>& acc_body, const Vec3<T>& mag_body);
 
 extern template std::optional<Quat<float>> accMagQuat<float>(const Vec3<float>&, const Vec3<float>&);
 extern template std::optional<Quat<double>> accMagQuat<double>(const Vec3<double>&, const Vec3<double>&);

@@ -15,13 +15,14 @@
 //    internally; µT by project convention), time step s.
 #pragma once
 
+#include "orient/export.hpp"
 #include "orient/init.hpp"  // accMagQuat: the TRIAD initialisation
 #include "orient/rotation.hpp"
 
 namespace orient {
 
 /// Tuning of the Madgwick filter.
-struct MadgwickParams {
+struct ORIENT_API MadgwickParams {
   /// Gradient-descent gain β [rad/s]: magnitude of the normalised correction step applied to the
   /// quaternion derivative (the corrective angular rate is about 2β). Madgwick's β = √(3/4)·ω_err links
   /// it to the gyroscope error ω_err; 0.1 is the common default.
@@ -42,7 +43,7 @@ struct MadgwickParams {
 /// sensor the estimate can lead the truth by up to one sample (|ω|·dt). update() allocates nothing.
 /// @tparam T float or double (explicitly instantiated in the library).
 template <typename T>
-class Madgwick {
+class ORIENT_API Madgwick {
  public:
   /// Filter with the given tuning, q = identity, not yet initialised.
   explicit Madgwick(const MadgwickParams& params = MadgwickParams{});
