@@ -2,6 +2,7 @@
 #include <fmt/core.h>
 
 #include <array>
+#include <cmath>
 #include <memory>
 #include <stdexcept>
 
@@ -20,7 +21,58 @@ struct SimulateOptions {
   bool seed_given = false;
   std::string imu_path, truth_path;
   bool no_mag = false;
+  // sensor errors and motion (empty / negative = the scenario's)
+  std::vector<double> hard_iron, soft_iron, acc_bias, acc_matrix, gyr_bias, gyr_scale_error;
+  double gyr_misalignment = -1;
+  double max_rate = -1;
+  int poses = -1;
 };
+
+/// A 3-vector option: "x,y,z".
+Vec3<double> vec3Option(const std::vector<double>& v, const char* name) {
+  if (v.size() != 3)
+    throw UsageError(fmt::format("{}: expected 3 comma-separated numbers, got {}", name, v.size()));
+  return Vec3<double>(v[0], v[1], v[2]);
+}
+
+/// A 3×3 matrix option: 9 numbers (row-major) or 3 (the diagonal).
+Mat3<double> mat3Option(const std::vector<double>& v, const char* name) {
+  Mat3<double> m = Mat3<double>::Zero();
+  if (v.size() == 3) {
+    m.diagonal() << v[0], v[1], v[2];
+  } else if (v.size() == 9) {
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) m(r, k) = v[static_cast<std::size_t>(3 * r + k)];
+  } else {
+    throw UsageError(fmt::format("{}: expected 9 (row-major) or 3 (diagonal) comma-separated numbers, got {}",
+                                 name, v.size()));
+  }
+  return m;
+}
+
+void applyOverrides(const SimulateOptions& o, SimConfig& cfg) {
+  constexpr double d2r = 3.14159265358979323846 / 180.0;
+  if (!o.hard_iron.empty()) cfg.mag_bias = vec3Option(o.hard_iron, "--hard-iron");
+  if (!o.soft_iron.empty()) {
+    cfg.mag_soft_iron = mat3Option(o.soft_iron, "--soft-iron");
+    if (std::abs(cfg.mag_soft_iron.determinant()) < 1e-6)
+      throw UsageError("--soft-iron: the matrix is singular");
+  }
+  if (!o.acc_bias.empty()) cfg.acc_bias = vec3Option(o.acc_bias, "--acc-bias");
+  if (!o.acc_matrix.empty()) {
+    cfg.acc_matrix = mat3Option(o.acc_matrix, "--acc-matrix");
+    if (std::abs(cfg.acc_matrix.determinant()) < 1e-6)
+      throw UsageError("--acc-matrix: the matrix is singular");
+  }
+  if (!o.gyr_bias.empty()) cfg.gyr_bias = vec3Option(o.gyr_bias, "--gyr-bias") * d2r;
+  if (!o.gyr_scale_error.empty()) cfg.gyr_scale_error = vec3Option(o.gyr_scale_error, "--gyr-scale-error");
+  if (o.gyr_misalignment >= 0) cfg.gyr_misalignment_deg = o.gyr_misalignment;
+  if (o.max_rate >= 0) cfg.max_rate_dps = o.max_rate;
+  if (o.poses >= 0) {
+    cfg.poses = o.poses;
+    if (o.duration <= 0) cfg.duration = cfg.still_start + o.poses * (cfg.pose_move + cfg.pose_hold) + 1.0;
+  }
+}
 
 void simulateCommand(const SimulateOptions& o, bool seed_given) {
   SimConfig cfg;
@@ -34,7 +86,13 @@ void simulateCommand(const SimulateOptions& o, bool seed_given) {
   if (o.duration > 0) cfg.duration = o.duration;
   if (o.rate > 0) cfg.rate_hz = o.rate;
   if (seed_given) cfg.seed = o.seed;
-  const SimResult r = simulate(cfg);
+  applyOverrides(o, cfg);
+  SimResult r;
+  try {
+    r = simulate(cfg);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
 
   // Both files are written under temporary names and renamed only when both are complete.
   OutputTarget imu_out(o.imu_path);
@@ -106,6 +164,29 @@ void registerSimulate(CLI::App& app) {
       "Truth CSV: t,qw,qx,qy,qz (sensor-to-ENU), wx,wy,wz (rad/s), bgx..bgz (rad/s), bax..baz (m/s²), "
       "bmx..bmz (µT), lax..laz (m/s², body), dmx..dmz (µT, disturbance, body), still (0/1)");
   sub->add_flag("--no-mag", o->no_mag, "Write no magnetometer columns (a 6D recording)");
+  sub->add_option("--max-rate", o->max_rate, "Peak rate of the random rotation, deg/s (0 = none)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--poses", o->poses,
+                  "Turn through N still poses (3 s still, 2 s turning; for `orient calibrate acc`); "
+                  "sets the duration unless --duration is given. Use --max-rate 0 for still poses")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--hard-iron", o->hard_iron, "Magnetometer hard iron X,Y,Z (uT, sensor frame)")
+      ->delimiter(',');
+  sub->add_option("--soft-iron", o->soft_iron,
+                  "Soft iron S (raw = S m + hard iron): 9 numbers row-major, or 3 (diagonal)")
+      ->delimiter(',');
+  sub->add_option("--acc-bias", o->acc_bias, "Accelerometer offset X,Y,Z (m/s^2)")->delimiter(',');
+  sub->add_option(
+         "--acc-matrix", o->acc_matrix,
+         "Accelerometer scale/misalignment K (raw = K f + offset): 9 numbers row-major, or 3 (diagonal)")
+      ->delimiter(',');
+  sub->add_option("--gyr-bias", o->gyr_bias, "Gyroscope bias X,Y,Z (deg/s)")->delimiter(',');
+  sub->add_option("--gyr-scale-error", o->gyr_scale_error,
+                  "Gyroscope scale-factor errors X,Y,Z (fractions, 0.01 = 1 % high)")
+      ->delimiter(',');
+  sub->add_option("--gyr-misalignment", o->gyr_misalignment,
+                  "Gyroscope axis misalignment, deg (each axis tilted in a random direction)")
+      ->check(CLI::Range(0.0, 10.0));
   sub->callback([o, seed] { simulateCommand(*o, seed->count() > 0); });
 }
 

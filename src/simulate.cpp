@@ -1,5 +1,6 @@
 #include "orient/simulate.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -28,11 +29,112 @@ double motionEnvelope(const SimConfig& c, double t) {
   return smooth(tm) * (1.0 - smooth(tm - (move_end - ramp)));
 }
 
+// A generator for one optional feature (tag, index): independent of the main stream and of the
+// other features, so switching a feature on changes nothing else.
+std::mt19937_64 featureRng(std::uint64_t seed, std::uint64_t tag, std::uint64_t index = 0) {
+  std::seed_seq seq{static_cast<std::uint32_t>(seed), static_cast<std::uint32_t>(seed >> 32),
+                    static_cast<std::uint32_t>(tag), static_cast<std::uint32_t>(index)};
+  return std::mt19937_64(seq);
+}
+
+struct Sinusoid {
+  double omega, phase, amp;  // rad/s, rad, amplitude
+};
+
+// Minimum-jerk step 10x³ − 15x⁴ + 6x⁵ on [0, 1] and its first two derivatives.
+struct Window {
+  double w = 0, dw = 0, ddw = 0;
+};
+Window translationWindow(const SimTranslation& tr, double t) {
+  Window out;
+  if (t < tr.t_start || t >= tr.t_end) return out;
+  const double taper = std::min(tr.taper, 0.5 * (tr.t_end - tr.t_start));
+  const double u = t - tr.t_start, v = tr.t_end - t;
+  out.w = 1;
+  if (taper <= 0) return out;
+  auto mj = [&](double x, double sign) {
+    out.w = x * x * x * (10 - 15 * x + 6 * x * x);
+    out.dw = sign * 30 * x * x * (1 - x) * (1 - x) / taper;
+    out.ddw = 60 * x * (1 - x) * (1 - 2 * x) / (taper * taper);
+  };
+  if (u < taper) {
+    mj(u / taper, 1.0);
+  } else if (v < taper) {
+    mj(v / taper, -1.0);
+  }
+  return out;
+}
+
+struct TranslationPlan {
+  SimTranslation seg;
+  std::vector<Sinusoid> axis[3];
+  double scale = 1;
+};
+
+// Unscaled position and acceleration of a translation burst at t (ENU).
+void evalTranslation(const TranslationPlan& pl, double t, Vec3<double>& p, Vec3<double>& a) {
+  p.setZero();
+  a.setZero();
+  const Window win = translationWindow(pl.seg, t);
+  if (win.w == 0 && win.dw == 0 && win.ddw == 0) return;
+  const double tau = t - pl.seg.t_start;
+  for (int k = 0; k < 3; ++k) {
+    double s0 = 0, s1 = 0, s2 = 0;
+    for (const auto& c : pl.axis[k]) {
+      const double ph = c.omega * tau + c.phase;
+      const double sn = std::sin(ph), cs = std::cos(ph);
+      s0 += c.amp * sn;
+      s1 += c.amp * c.omega * cs;
+      s2 -= c.amp * c.omega * c.omega * sn;
+    }
+    p(k) = pl.scale * win.w * s0;
+    a(k) = pl.scale * (win.ddw * s0 + 2 * win.dw * s1 + win.w * s2);
+  }
+}
+
+struct VibrationPlan {
+  SimVibration seg;
+  std::vector<Sinusoid> acc[3], gyr[3];
+};
+
+double sumSin(const std::vector<Sinusoid>& comps, double t) {
+  double v = 0;
+  for (const auto& c : comps) v += c.amp * std::sin(c.omega * t + c.phase);
+  return v;
+}
+
+// Cosine ramp of a turn: 0 outside [t_start, t_end], 1 inside after `ramp` s.
+double turnEnvelope(const SimTurn& tu, double t) {
+  if (t < tu.t_start || t >= tu.t_end) return 0;
+  const double ramp = std::min(tu.ramp, 0.5 * (tu.t_end - tu.t_start));
+  if (ramp <= 0) return 1;
+  const double x = std::min({1.0, (t - tu.t_start) / ramp, (tu.t_end - t) / ramp});
+  return 0.5 - 0.5 * std::cos(kPi * x);
+}
+
 }  // namespace
 
 SimResult simulate(const SimConfig& c) {
   if (!(c.rate_hz > 0) || !(c.duration > 0)) {
     throw std::invalid_argument("simulate: rate_hz and duration must be positive");
+  }
+  for (const auto& tr : c.translations) {
+    if (!(tr.f_min > 0) || !(tr.f_max >= tr.f_min) || !(tr.t_end > tr.t_start) || tr.components < 1 ||
+        !(tr.peak_acc >= 0) || !std::isfinite(tr.f_max) || !std::isfinite(tr.peak_acc)) {
+      throw std::invalid_argument(
+          "simulate: a translation needs 0 < f_min <= f_max, t_end > t_start, peak_acc >= 0 and at least "
+          "one component");
+    }
+  }
+  for (const auto& v : c.vibrations) {
+    if (!(v.f_min > 0) || !(v.f_max >= v.f_min) || !std::isfinite(v.f_max) || v.components < 1 ||
+        !(v.acc_rms >= 0) || !(v.gyr_rms >= 0)) {
+      throw std::invalid_argument(
+          "simulate: a vibration needs 0 < f_min <= f_max, rms values >= 0 and at least one component");
+    }
+  }
+  if (c.poses < 0 || (c.poses > 0 && (!(c.pose_move > 0) || !(c.pose_hold >= 0)))) {
+    throw std::invalid_argument("simulate: poses must be >= 0, pose_move > 0 and pose_hold >= 0");
   }
   SimResult res;
   res.config = c;
@@ -72,12 +174,117 @@ SimResult simulate(const SimConfig& c) {
   const Vec3<double> m_n(0, c.field_norm * std::cos(dip), -c.field_norm * std::sin(dip));
   const Vec3<double> g_up(0, 0, c.gravity);
 
+  // --- optional features (their own generators, see featureRng) ---
+  // Gyroscope scale factors and misalignment: K_g = diag(1 + s) · A.
+  const bool has_kg = !c.gyr_scale_error.isZero() || c.gyr_misalignment_deg != 0;
+  Mat3<double> kg = Mat3<double>::Identity();
+  if (has_kg) {
+    std::mt19937_64 g = featureRng(c.seed, 1);
+    std::normal_distribution<double> Nf(0.0, 1.0);  // own distributions: N caches a second value
+    const double th = c.gyr_misalignment_deg * kPi / 180.0;
+    for (int a = 0; a < 3; ++a) {
+      const Vec3<double> e = Vec3<double>::Unit(a);
+      Vec3<double> u(Nf(g), Nf(g), Nf(g));
+      u -= u.dot(e) * e;
+      u.normalize();
+      kg.row(a) = ((1.0 + c.gyr_scale_error(a)) * (std::cos(th) * e + std::sin(th) * u)).transpose();
+    }
+  }
+  const bool has_ka = c.acc_matrix != Mat3<double>::Identity();
+  const bool has_soft = c.mag_soft_iron != Mat3<double>::Identity();
+  const double gyr_range = c.gyr_range_dps * kPi / 180.0;
+
+  std::vector<TranslationPlan> trans;
+  for (std::size_t k = 0; k < c.translations.size(); ++k) {
+    std::mt19937_64 g = featureRng(c.seed, 2, k);
+    std::uniform_real_distribution<double> Uf(0.0, 1.0);
+    TranslationPlan pl;
+    pl.seg = c.translations[k];
+    const double lf0 = std::log(pl.seg.f_min), lf1 = std::log(pl.seg.f_max);
+    for (auto& axis : pl.axis) {
+      for (int j = 0; j < pl.seg.components; ++j) {
+        const double om = 2 * kPi * std::exp(lf0 + (lf1 - lf0) * Uf(g));
+        // equal acceleration amplitudes: position amplitude 1/ω²
+        axis.push_back(Sinusoid{om, 2 * kPi * Uf(g), (0.5 + 0.5 * Uf(g)) / (om * om)});
+      }
+    }
+    // Scale the acceleration's peak norm over the segment's samples to peak_acc.
+    double peak_a = 0;
+    Vec3<double> p, a;
+    for (std::size_t i = 0; i < n; ++i) {
+      const double t = static_cast<double>(i) * dt;
+      if (t < pl.seg.t_start || t >= pl.seg.t_end) continue;
+      evalTranslation(pl, t, p, a);
+      peak_a = std::max(peak_a, a.norm());
+    }
+    pl.scale = peak_a > 0 ? pl.seg.peak_acc / peak_a : 0.0;
+    trans.push_back(std::move(pl));
+  }
+
+  std::vector<VibrationPlan> vibs;
+  for (std::size_t k = 0; k < c.vibrations.size(); ++k) {
+    std::mt19937_64 g = featureRng(c.seed, 3, k);
+    std::uniform_real_distribution<double> Uf(0.0, 1.0);
+    VibrationPlan pl;
+    pl.seg = c.vibrations[k];
+    const double ka = std::sqrt(2.0 / pl.seg.components);  // rms of K unit sinusoids = √(K/2)
+    auto draw = [&](std::vector<Sinusoid>& comps, double rms) {
+      for (int j = 0; j < pl.seg.components; ++j) {
+        const double f = pl.seg.f_min + (pl.seg.f_max - pl.seg.f_min) * Uf(g);
+        comps.push_back(Sinusoid{2 * kPi * f, 2 * kPi * Uf(g), rms * ka});
+      }
+    };
+    for (auto& axis : pl.acc) draw(axis, pl.seg.acc_rms);
+    for (auto& axis : pl.gyr) draw(axis, pl.seg.gyr_rms);
+    vibs.push_back(std::move(pl));
+  }
+
+  // Still poses: targets with evenly spread "up" directions and random headings.
+  std::vector<Quat<double>> pose_q;
+  if (c.poses > 0) {
+    std::mt19937_64 g = featureRng(c.seed, 4);
+    std::uniform_real_distribution<double> Uf(0.0, 1.0);
+    const double golden = kPi * (3.0 - std::sqrt(5.0));
+    for (int k = 0; k < c.poses; ++k) {
+      const double z = 1.0 - 2.0 * (k + 0.5) / c.poses, r = std::sqrt(std::max(0.0, 1 - z * z));
+      const Vec3<double> up_body(r * std::cos(golden * k), r * std::sin(golden * k), z);
+      const Quat<double> align = Quat<double>::FromTwoVectors(up_body, Vec3<double>::UnitZ());
+      const Quat<double> head(Eigen::AngleAxis<double>(2 * kPi * Uf(g), Vec3<double>::UnitZ()));
+      pose_q.push_back((head * align).normalized());
+    }
+  }
+  int pose_planned = -1;
+  Vec3<double> pose_rv = Vec3<double>::Zero();
+
   Vec3<double> bg = c.gyr_bias, ba = c.acc_bias, bm = c.mag_bias;
   const double sg = c.gyr_noise / std::sqrt(dt), sa = c.acc_noise / std::sqrt(dt),
                sm = c.mag_noise / std::sqrt(dt);
   for (std::size_t i = 0; i < n; ++i) {
     const double t = static_cast<double>(i) * dt;
     const double env = motionEnvelope(c, t);
+    // Rotation beyond the random one: turns about earth axes and moves between poses (body frame).
+    Vec3<double> w_extra = Vec3<double>::Zero();
+    if (!c.turns.empty()) {
+      Vec3<double> w_earth = Vec3<double>::Zero();
+      for (const auto& tu : c.turns) {
+        const double k = turnEnvelope(tu, t);
+        if (k > 0) w_earth += k * tu.rate_dps * kPi / 180.0 * tu.axis_earth.normalized();
+      }
+      if (!w_earth.isZero()) w_extra += q.toRotationMatrix().transpose() * w_earth;
+    }
+    if (c.poses > 0 && t >= c.still_start) {
+      const double period = c.pose_move + c.pose_hold;
+      const auto seg = static_cast<int>(std::floor((t - c.still_start) / period));
+      const double tau = t - c.still_start - seg * period;
+      if (seg < c.poses && tau < c.pose_move) {
+        if (seg != pose_planned) {  // plan the move from the current attitude to pose `seg`
+          pose_rv = logQuat<double>(q.conjugate() * pose_q[static_cast<std::size_t>(seg)]);
+          pose_planned = seg;
+        }
+        // ∫ (π / 2T) sin(π τ / T) dτ over [0, T] = 1
+        w_extra += pose_rv * (kPi / (2 * c.pose_move)) * std::sin(kPi * tau / c.pose_move);
+      }
+    }
     Vec3<double> w = Vec3<double>::Zero();
     if (env > 0) {
       for (int a = 0; a < 3; ++a) {
@@ -87,6 +294,7 @@ SimResult simulate(const SimConfig& c) {
       }
       if (w.norm() > peak && peak > 0) w *= peak / w.norm();
     }
+    if (!w_extra.isZero()) w += w_extra;
     if (i > 0) q = (q * expQuat<double>(w * dt)).normalized();
     // biases: constant + random walk
     if (i > 0) {
@@ -96,7 +304,25 @@ SimResult simulate(const SimConfig& c) {
     }
     Vec3<double> a_n = Vec3<double>::Zero();
     for (const auto& s : c.shaking) {
-      if (t >= s.t_start && t < s.t_end) a_n += s.amplitude * std::sin(2 * kPi * s.frequency * t) * s.dir_earth.normalized();
+      if (t >= s.t_start && t < s.t_end)
+        a_n += s.amplitude * std::sin(2 * kPi * s.frequency * t) * s.dir_earth.normalized();
+    }
+    Vec3<double> p_n = Vec3<double>::Zero();
+    for (const auto& pl : trans) {
+      Vec3<double> p, a;
+      evalTranslation(pl, t, p, a);
+      p_n += p;
+      a_n += a;
+    }
+    bool vib_on = false;
+    Vec3<double> vib_a = Vec3<double>::Zero(), vib_g = Vec3<double>::Zero();
+    for (const auto& pl : vibs) {
+      if (t < pl.seg.t_start || t >= pl.seg.t_end) continue;
+      vib_on = true;
+      for (int k = 0; k < 3; ++k) {
+        vib_a(k) += sumSin(pl.acc[k], t);
+        vib_g(k) += sumSin(pl.gyr[k], t);
+      }
     }
     Vec3<double> d_n = Vec3<double>::Zero();
     for (const auto& d : c.mag_disturbances) {
@@ -110,9 +336,26 @@ SimResult simulate(const SimConfig& c) {
     const Mat3<double> R = q.toRotationMatrix();
     SimSample s;
     s.t = t;
-    s.gyr_body = w + bg + sg * randn3();
-    s.acc_body = R.transpose() * (a_n + g_up) + ba + sa * randn3();
-    s.mag_body = R.transpose() * (m_n + d_n) + bm + sm * randn3();
+    // (The plain model's expressions are kept as they were, so that its output stays bit-identical.)
+    if (has_kg || vib_on) {
+      const Vec3<double> gw = has_kg ? Vec3<double>(kg * w) : w;
+      s.gyr_body = gw + vib_g + bg + sg * randn3();
+    } else {
+      s.gyr_body = w + bg + sg * randn3();
+    }
+    if (gyr_range > 0) s.gyr_body = s.gyr_body.cwiseMax(-gyr_range).cwiseMin(gyr_range);
+    if (has_ka || vib_on) {
+      Vec3<double> f = R.transpose() * (a_n + g_up) + vib_a;
+      if (has_ka) f = c.acc_matrix * f;
+      s.acc_body = f + ba + sa * randn3();
+    } else {
+      s.acc_body = R.transpose() * (a_n + g_up) + ba + sa * randn3();
+    }
+    if (has_soft) {
+      s.mag_body = c.mag_soft_iron * (R.transpose() * (m_n + d_n)) + bm + sm * randn3();
+    } else {
+      s.mag_body = R.transpose() * (m_n + d_n) + bm + sm * randn3();
+    }
     SimTruth tr;
     tr.t = t;
     tr.q_earth_body = q;
@@ -121,15 +364,30 @@ SimResult simulate(const SimConfig& c) {
     tr.bias_acc = ba;
     tr.bias_mag = bm;
     tr.lin_acc_body = R.transpose() * a_n;
+    if (vib_on) tr.lin_acc_body += vib_a;
     tr.mag_dist_body = R.transpose() * d_n;
-    tr.still = env == 0 && a_n.isZero();
+    tr.pos_earth = p_n;
+    tr.still = env == 0 && a_n.isZero() && w_extra.isZero() && !vib_on;
     res.imu.push_back(s);
     res.truth.push_back(tr);
   }
   return res;
 }
 
-std::vector<std::string> simScenarioNames() { return {"still", "slow", "brisk", "magdist", "shaking"}; }
+std::vector<std::string> simScenarioNames() {
+  return {"still", "slow",      "brisk",    "magdist",  "shaking", "bursts",
+          "spin",  "vibration", "slowturn", "hardiron", "poses"};
+}
+
+namespace {
+// The gyroscope of the stress recordings: bias, scale-factor errors of 1–2 % and 0.5° misalignment.
+void stressGyro(SimConfig& c) {
+  constexpr double d2r = kPi / 180.0;
+  c.gyr_bias = Vec3<double>(0.3, -0.2, 0.4) * d2r;
+  c.gyr_scale_error = Vec3<double>(0.01, -0.015, 0.02);
+  c.gyr_misalignment_deg = 0.5;
+}
+}  // namespace
 
 SimConfig simScenario(const std::string& name) {
   constexpr double d2r = kPi / 180.0;
@@ -175,6 +433,73 @@ SimConfig simScenario(const std::string& name) {
     s.frequency = 2.5;
     s.dir_earth = Vec3<double>(1, 0.5, 0.2);
     c.shaking.push_back(s);
+  } else if (name == "bursts") {
+    // Vigorous hand-held translation: three bursts of 2, 5 and 10 g peak at 1–3, 2–5 and 4–8 Hz
+    // lasting 20, 40 and 10 s, each returning to its start, while turning at up to 60 °/s; rests
+    // between them. Stress gyroscope (stressGyro).
+    c.duration = 130;
+    c.max_rate_dps = 60;
+    c.rest_every = 40;
+    c.rest_duration = 6;
+    stressGyro(c);
+    c.translations.push_back(SimTranslation{10, 30, 2 * 9.81, 1, 3, 1.0, 6});
+    c.translations.push_back(SimTranslation{50, 90, 5 * 9.81, 2, 5, 1.0, 6});
+    c.translations.push_back(SimTranslation{105, 115, 10 * 9.81, 4, 8, 1.0, 6});
+  } else if (name == "spin") {
+    // Fast rotation up to 2000 °/s with 4 s breaks every 15 s; stress gyroscope, ±2000 °/s range
+    // (the peak is reached on the rate norm, so single axes stay below the range).
+    c.duration = 90;
+    c.max_rate_dps = 2000;
+    c.rest_every = 15;
+    c.rest_duration = 4;
+    stressGyro(c);
+    c.gyr_range_dps = 2000;
+  } else if (name == "vibration") {
+    // Slow motion with 40 s of vibration: 5 m/s² rms linear acceleration and 0.2 rad/s rms
+    // spurious gyroscope reading per axis, 30–150 Hz (aliased at the lower rates).
+    c.duration = 90;
+    c.max_rate_dps = 45;
+    c.rest_every = 30;
+    c.rest_duration = 4;
+    stressGyro(c);
+    SimVibration v;
+    v.t_start = 25;
+    v.t_end = 65;
+    v.acc_rms = 5;
+    v.gyr_rms = 0.2;
+    c.vibrations.push_back(v);
+  } else if (name == "slowturn") {
+    // Minutes of slow pans about the vertical: +1 °/s for 60 s, −2 °/s for 120 s, +1.5 °/s for 80 s,
+    // with rests between; a 0.25 °/s gyroscope bias.
+    c.duration = 300;
+    c.max_rate_dps = 0;
+    c.gyr_bias = Vec3<double>(0.15, -0.1, 0.17) * d2r;  // |b| ≈ 0.25 °/s
+    c.turns.push_back(SimTurn{10, 70, 1.0, Vec3<double>(0, 0, 1), 1.0});
+    c.turns.push_back(SimTurn{80, 200, -2.0, Vec3<double>(0, 0, 1), 1.0});
+    c.turns.push_back(SimTurn{210, 290, 1.5, Vec3<double>(0, 0, 1), 1.0});
+  } else if (name == "hardiron") {
+    // Brisk motion through many orientations (for `orient calibrate mag`) with a 15 µT hard iron and
+    // a soft iron of a few per cent.
+    c.duration = 180;
+    c.max_rate_dps = 120;
+    c.rest_every = 20;
+    c.rest_duration = 3;
+    c.gyr_bias = Vec3<double>(0.3, -0.2, 0.4) * d2r;
+    c.mag_bias = Vec3<double>(9, -6, 10);
+    c.mag_bias *= 15.0 / c.mag_bias.norm();
+    c.mag_soft_iron << 1.04, 0.02, -0.01, 0.02, 0.97, 0.015, -0.01, 0.015, 1.01;
+  } else if (name == "poses") {
+    // 14 still poses (3 s each, 2 s turns between) for `orient calibrate acc`: an accelerometer with
+    // offset, scale errors of 1–2 % and misalignment, low noise.
+    c.duration = 5 + 14 * 5.0 + 1;
+    c.max_rate_dps = 0;
+    c.poses = 14;
+    c.pose_hold = 3;
+    c.pose_move = 2;
+    c.gyr_bias = Vec3<double>(0.3, -0.2, 0.4) * d2r;
+    c.acc_noise = 0.004;
+    c.acc_bias = Vec3<double>(0.12, -0.08, 0.15);
+    c.acc_matrix << 1.015, 0.004, -0.003, 0.0, 0.988, 0.005, 0.0, 0.0, 1.02;
   } else {
     std::string names;
     for (const auto& n : simScenarioNames()) names += (names.empty() ? "" : ", ") + n;
