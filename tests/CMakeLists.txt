@@ -53,4 +53,13 @@ foreach(prog test_ekf21_reference test_no_alloc test_kernels)
   add_test(NAME ${prog}.PortablePath COMMAND ${prog})
   set_tests_properties(${prog}.PortablePath PROPERTIES ENVIRONMENT ORIENT_SIMD=generic)
 endforeach()
+# Stress recordings of the simulator through Ekf21d (regression thresholds at today's figures).
+orient_add_test(test_stress test_stress.cpp)
+# The figures Ekf21d should reach on the stress recordings but does not yet: not in the default run
+# (CONFIGURATIONS targets, as the long run above); run them with
+#   ctest --test-dir build -C targets -L targets --output-on-failure
+add_executable(test_stress_targets test_stress_targets.cpp)
+target_link_libraries(test_stress_targets PRIVATE orient::orient orient_warnings GTest::gtest GTest::gtest_main)
+add_test(NAME ekf21_stress_targets COMMAND test_stress_targets CONFIGURATIONS targets)
+set_tests_properties(ekf21_stress_targets PROPERTIES LABELS targets TIMEOUT 600)
 # [tests: add new test executables above this line]

@@ -1,0 +1,122 @@
+// The figures Ekf21d with its defaults should reach on the simulator's stress recordings but does not
+// yet (CTest label "targets", not in the default run; see tests/CMakeLists.txt). Each test prints the
+// figure it measures, so a run shows how far the filter is from each target.
+#include <gtest/gtest.h>
+
+#include "test_stress_common.hpp"
+
+using namespace stress;
+
+// Inclination on every translation burst (2, 5 and 10 g) within 2° RMSE, and no tilt excursion
+// beyond 4°. Measured with the defaults: 0.57 / 0.66 / 2.86° RMSE, max 1.16 / 1.20 / 6.65°.
+TEST(StressTargets, InclinationThroughTranslationBursts) {
+  for (double rate : {100.0, 200.0}) {
+    const SimConfig c = scenario("bursts", rate);
+    const SimResult sim = orient::simulate(c);
+    const auto w = burstWindows(c);
+    for (std::size_t k = 0; k < w.size(); ++k) {
+      const Figures f = run(sim, Ekf21Params(), true, {w[k]});
+      print("bursts " + std::to_string(int(c.translations[k].peak_acc / 9.81 + 0.5)) + " g (" +
+                std::to_string(int(rate)) + " Hz)",
+            f);
+      EXPECT_LT(f.incl_rmse_deg, 2.0) << "burst " << k << ", " << rate << " Hz";
+      EXPECT_LT(f.incl_max_deg, 4.0) << "burst " << k << ", " << rate << " Hz";
+    }
+  }
+}
+
+// Gyroscope scale errors of 1–2 % and 0.5° misalignment: total within 2°, inclination within 1°.
+// Measured (after 10 s): spin (2000 °/s) 22.2–23.9° total / 17.6–17.8° incl at 50–200 Hz, 70.7° /
+// 17.6° at 1000 Hz; brisk (150 °/s) 2.7–4.2° / 1.5–1.6° at 50–200 Hz. With an ideal gyroscope the
+// spin recording gives 1.0–1.1° / 0.8° (test_stress.cpp): the gyroscope's errors are what fails.
+TEST(StressTargets, GyroscopeScaleErrorsAndMisalignment) {
+  for (const char* name : {"spin", "brisk"}) {
+    for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
+      SimConfig c = scenario(name, rate);
+      c.gyr_scale_error = Vec3d(0.01, -0.015, 0.02);
+      c.gyr_misalignment_deg = 0.5;
+      const Figures f = run(orient::simulate(c), Ekf21Params(), true, {{10, 1e300}});
+      print(std::string(name) + ", stress gyro (" + std::to_string(int(rate)) + " Hz)", f);
+      EXPECT_LT(f.total_rmse_deg, 2.0) << name << " " << rate;
+      EXPECT_LT(f.incl_rmse_deg, 1.0) << name << " " << rate;
+    }
+  }
+}
+
+// The same figure at every sampling rate: brisk total within 1° at 50–1000 Hz (measured 0.65, 0.70,
+// 1.39, 4.67°), vibration total within 1.5° (0.76° at 100 Hz, 2.66° at 1000 Hz), spin with an
+// ideal gyroscope within 2° (2.76° at 1000 Hz).
+TEST(StressTargets, SameAccuracyAtEveryRate) {
+  for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
+    const Figures b = run(orient::simulate(scenario("brisk", rate)), Ekf21Params(), true, {{10, 1e300}});
+    print("brisk (" + std::to_string(int(rate)) + " Hz)", b);
+    EXPECT_LT(b.total_rmse_deg, 1.0) << rate;
+    SimConfig s = scenario("spin", rate);
+    s.gyr_scale_error.setZero();
+    s.gyr_misalignment_deg = 0;
+    const Figures sp = run(orient::simulate(s), Ekf21Params(), true, {{5, 1e300}});
+    print("spin, ideal gyro (" + std::to_string(int(rate)) + " Hz)", sp);
+    EXPECT_LT(sp.total_rmse_deg, 2.0) << rate;
+  }
+  for (double rate : {100.0, 1000.0}) {
+    const SimConfig c = scenario("vibration", rate);
+    const Figures v =
+        run(orient::simulate(c), Ekf21Params(), true, {{c.vibrations[0].t_start, c.vibrations[0].t_end}});
+    print("vibration, during (" + std::to_string(int(rate)) + " Hz)", v);
+    EXPECT_LT(v.total_rmse_deg, 1.5) << rate;
+  }
+}
+
+// Hard iron of 2, 8, 15 and 30 µT (with the scenario's few-per-cent soft iron): total within 2°
+// after 60 s. Measured: 0.83, 8.03, 34.0, 89.0°.
+TEST(StressTargets, HardIronOfAnySize) {
+  for (double b : {2.0, 8.0, 15.0, 30.0}) {
+    const Figures f = run(orient::simulate(hardIron(b)), Ekf21Params(), true, {{60, 1e300}});
+    print("hard iron " + std::to_string(int(b)) + " uT + soft iron", f);
+    EXPECT_LT(f.total_rmse_deg, 2.0) << b << " uT";
+  }
+}
+
+// Slow pans (1–2 °/s for 1–2 min) are not taken for rest: in 6D each turn's estimated angle within
+// 5° of the true one (measured errors −57.9, −87.6, −164.7° for turns of +58, −238, +119°), 9D heading
+// RMSE within 2° (5.37°), and at most 5 % of the turning samples flagged still (34 % in 9D, 54 % in 6D).
+TEST(StressTargets, SlowPansAreNotErased) {
+  const SimResult sim = orient::simulate(scenario("slowturn", 100));
+  for (bool mag : {false, true}) {
+    std::vector<double> ye, yt;
+    const Figures f = run(sim, Ekf21Params(), mag, {{5, 1e300}}, &ye, &yt);
+    print(std::string("slowturn ") + (mag ? "9D" : "6D"), f);
+    const auto errs = turnAngleErrors(sim, ye, yt);
+    for (std::size_t k = 0; k < errs.size(); ++k) {
+      std::printf("  turn %zu: angle error %.2f deg\n", k, errs[k]);
+      if (!mag) {
+        EXPECT_LT(std::abs(errs[k]), 5.0) << "turn " << k;
+      }
+    }
+    if (mag) {
+      EXPECT_LT(f.heading_rmse_deg, 2.0);
+    }
+    EXPECT_LT(f.stillFalsePositive(), 0.05) << (mag ? "9D" : "6D");
+  }
+}
+
+// An undisturbed field is not flagged disturbed: at most 5 % of the samples with kFlagMagDisturbed or
+// kFlagMagInflated on brisk at every rate (measured 0.5, 2.4, 13.9, 100 %), the soft-iron recording
+// without hard iron (25 %) and the spin recording with an ideal gyroscope (0–1.4 % at 50–200 Hz, 100 % at
+// 1000 Hz).
+TEST(StressTargets, UndisturbedFieldIsNotFlagged) {
+  for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
+    const Figures b = run(orient::simulate(scenario("brisk", rate)), Ekf21Params(), true, {});
+    print("brisk (" + std::to_string(int(rate)) + " Hz)", b);
+    EXPECT_LT(b.magFalsePositive(), 0.05) << "brisk " << rate;
+    SimConfig s = scenario("spin", rate);
+    s.gyr_scale_error.setZero();
+    s.gyr_misalignment_deg = 0;
+    const Figures sp = run(orient::simulate(s), Ekf21Params(), true, {});
+    print("spin, ideal gyro (" + std::to_string(int(rate)) + " Hz)", sp);
+    EXPECT_LT(sp.magFalsePositive(), 0.05) << "spin " << rate;
+  }
+  const Figures h = run(orient::simulate(hardIron(0.0)), Ekf21Params(), true, {});
+  print("soft iron only", h);
+  EXPECT_LT(h.magFalsePositive(), 0.05);
+}
