@@ -23,7 +23,7 @@ set_target_properties(orient_python PROPERTIES OUTPUT_NAME _orient LIBRARY_OUTPU
                                                INSTALL_RPATH "$ORIGIN")
 
 # Pure-Python files and stubs, copied at build time (re-copied when they change).
-set(ORIENT_PY_FILES orient/__init__.py orient/plot.py orient/report.py orient/__init__.pyi orient/_orient.pyi orient/plot.pyi
+set(ORIENT_PY_FILES orient/__init__.py orient/plot.py orient/report.py orient/viewer.js orient/__init__.pyi orient/_orient.pyi orient/plot.pyi
                     orient/py.typed)
 set(ORIENT_PY_COPIED)
 foreach(f IN LISTS ORIENT_PY_FILES)

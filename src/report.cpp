@@ -3,6 +3,7 @@
 #include "orient/report.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -386,20 +387,28 @@ std::string formatAnalysisTable(const AnalysisResult& r) {
   return out;
 }
 
-void writeTraceCsv(std::ostream& out, const Recording& rec, const FilterTrace& tr, const ErrorSeries* errors,
-                   std::span<const std::uint8_t> error_mask, std::size_t stride) {
+namespace {
+
+/// The columns of the trace (writeTraceCsv) and, row by row, their values: `emit(row)` for every
+/// stride-th sample. Checks the lengths first (`what` names the caller in the messages).
+template <typename Emit>
+std::vector<std::string> forEachTraceRow(const char* what, const Recording& rec, const FilterTrace& tr,
+                                         const ErrorSeries* errors, std::span<const std::uint8_t> error_mask,
+                                         std::size_t stride, std::span<const Quat<double>> reference,
+                                         bool header_only, Emit&& emit) {
   const std::size_t n = rec.size();
-  if (stride == 0) throw std::invalid_argument("writeTraceCsv: stride must be >= 1");
-  if (tr.size() != n) throw std::invalid_argument("writeTraceCsv: trace and recording differ in length");
-  if (errors && errors->size() != n)
-    throw std::invalid_argument("writeTraceCsv: error series length differs");
+  const std::string w(what);
+  if (stride == 0) throw std::invalid_argument(w + ": stride must be >= 1");
+  if (tr.size() != n) throw std::invalid_argument(w + ": trace and recording differ in length");
+  if (errors && errors->size() != n) throw std::invalid_argument(w + ": error series length differs");
   if (errors && !error_mask.empty() && error_mask.size() != n) {
-    throw std::invalid_argument("writeTraceCsv: error mask length differs");
+    throw std::invalid_argument(w + ": error mask length differs");
   }
+  if (!reference.empty() && reference.size() != n)
+    throw std::invalid_argument(w + ": reference length differs");
   std::vector<std::string> cols{"t"};
   const char* groups[] = {"gyr",      "acc",      "mag",      "rate",      "lin_acc",   "field",
                           "bias_gyr", "bias_acc", "bias_mag", "sigma_gyr", "sigma_acc", "sigma_mag"};
-  std::vector<std::string> tail;
   for (int g = 0; g < 6; ++g) {
     for (const char* a : kAxisNames) cols.push_back(std::string(groups[g]).append("_").append(a));
   }
@@ -412,7 +421,12 @@ void writeTraceCsv(std::ostream& out, const Recording& rec, const FilterTrace& t
     for (const char* c : {"err_total_deg", "err_heading_deg", "err_inclination_deg", "err_mask"})
       cols.emplace_back(c);
   }
-  CsvEstimateWriter w(out, cols, WriteOptions{}, "<trace csv>");
+  if (!reference.empty()) {
+    for (const char* c :
+         {"ref_qw", "ref_qx", "ref_qy", "ref_qz", "ref_roll_deg", "ref_pitch_deg", "ref_yaw_deg"})
+      cols.emplace_back(c);
+  }
+  if (header_only) return cols;
   const MatX3RowMajor* m1[6] = {&rec.gyr_body, &rec.acc_body,    &rec.mag_body,
                                 &tr.rate_body, &tr.lin_acc_body, &tr.field_body};
   const MatX3RowMajor* m2[6] = {&tr.bias_gyr,  &tr.bias_acc,  &tr.bias_mag,
@@ -437,10 +451,59 @@ void writeTraceCsv(std::ostream& out, const Recording& rec, const FilterTrace& t
       row[c++] = errors->inclination_deg[iu];
       row[c++] = error_mask.empty() ? 1.0 : (error_mask[iu] ? 1.0 : 0.0);
     }
-    w.writeRow(row);
+    if (!reference.empty()) {
+      const Quat<double>& q = reference[iu];
+      const Vec4<double> wxyz = toWxyz(q);
+      for (int k = 0; k < 4; ++k) row[c++] = wxyz(k);
+      const Vec3<double> e = wxyz.allFinite() && q.norm() > 1e-9 ? Vec3<double>(quatToEuler(q) * rad2deg(1.0))
+                                                                 : Vec3<double>::Constant(kNaN);
+      for (int k = 0; k < 3; ++k) row[c++] = e(k);
+    }
+    emit(std::span<const double>(row));
   }
+  return cols;
+}
+
+}  // namespace
+
+void writeTraceCsv(std::ostream& out, const Recording& rec, const FilterTrace& tr, const ErrorSeries* errors,
+                   std::span<const std::uint8_t> error_mask, std::size_t stride,
+                   std::span<const Quat<double>> reference) {
+  const std::vector<std::string> cols = forEachTraceRow("writeTraceCsv", rec, tr, errors, error_mask, stride,
+                                                        reference, true, [](std::span<const double>) {});
+  CsvEstimateWriter w(out, cols, WriteOptions{}, "<trace csv>");
+  (void)forEachTraceRow("writeTraceCsv", rec, tr, errors, error_mask, stride, reference, false,
+                        [&](std::span<const double> row) { w.writeRow(row); });
   w.flush();
   checkStream(out, "writeTraceCsv");
+}
+
+std::vector<std::string> writeTraceNpy(std::ostream& out, const Recording& rec, const FilterTrace& tr,
+                                       const ErrorSeries* errors, std::span<const std::uint8_t> error_mask,
+                                       std::size_t stride, std::span<const Quat<double>> reference) {
+  static_assert(std::endian::native == std::endian::little, "the .npy header says little-endian float64");
+  const std::vector<std::string> cols = forEachTraceRow("writeTraceNpy", rec, tr, errors, error_mask, stride,
+                                                        reference, true, [](std::span<const double>) {});
+  const std::size_t rows = stride == 0 ? 0 : (rec.size() + stride - 1) / stride;
+  // NPY format 1.0: magic, version, little-endian uint16 header length, then a Python dict literal
+  // padded with spaces and ended by '\n' so that the data starts at a multiple of 64 bytes.
+  std::string header = "{'descr': '<f8', 'fortran_order': False, 'shape': (" + std::to_string(rows) + ", " +
+                       std::to_string(cols.size()) + "), }";
+  const std::size_t prefix = 10;
+  header.append((64 - (prefix + header.size() + 1) % 64) % 64, ' ').push_back('\n');
+  const auto hlen = static_cast<std::uint16_t>(header.size());
+  out.write("\x93NUMPY\x01\x00", 8);
+  const char len[2] = {static_cast<char>(hlen & 0xff), static_cast<char>(hlen >> 8)};
+  out.write(len, 2);
+  out.write(header.data(), static_cast<std::streamsize>(header.size()));
+  (void)forEachTraceRow("writeTraceNpy", rec, tr, errors, error_mask, stride, reference, false,
+                        [&](std::span<const double> row) {
+                          out.write(reinterpret_cast<const char*>(row.data()),
+                                    static_cast<std::streamsize>(row.size() * sizeof(double)));
+                        });
+  out.flush();
+  checkStream(out, "writeTraceNpy");
+  return cols;
 }
 
 // ------------------------------------------------------------------------------------------------

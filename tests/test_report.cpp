@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -153,6 +154,61 @@ TEST(Report, TraceCsvHasHeaderAndStridedRows) {
   EXPECT_EQ(rows, (rec.size() + 9) / 10);
 }
 
+TEST(Report, TraceWithReferenceHasReferenceColumnsAndNpyMatchesCsv) {
+  const Recording rec = stillRec(3);
+  const orient::FilterTrace tr = orient::runEkf21Trace(rec);
+  // A reference rolled by 30 degrees about x, missing (NaN) on the first row.
+  const double h = orient::deg2rad(15.0);
+  std::vector<orient::Quat<double>> ref(rec.size(), orient::Quat<double>(std::cos(h), std::sin(h), 0, 0));
+  ref[0] = orient::Quat<double>(std::nan(""), std::nan(""), std::nan(""), std::nan(""));
+  std::ostringstream csv;
+  orient::writeTraceCsv(csv, rec, tr, nullptr, {}, 1, ref);
+  std::istringstream in(csv.str());
+  std::string header, row0, row1;
+  std::getline(in, header);
+  std::getline(in, row0);
+  std::getline(in, row1);
+  EXPECT_NE(header.find(",ref_qw,ref_qx,ref_qy,ref_qz,ref_roll_deg,ref_pitch_deg,ref_yaw_deg"),
+            std::string::npos);
+  EXPECT_NE(row0.find("nan,nan,nan,nan,nan,nan,nan"), std::string::npos) << row0;
+  // The last three fields of row 1: roll 30, pitch 0, yaw 0.
+  std::vector<double> f;
+  std::stringstream ss(row1);
+  for (std::string c; std::getline(ss, c, ',');) f.push_back(std::stod(c));
+  ASSERT_GE(f.size(), 3u);
+  EXPECT_NEAR(f[f.size() - 3], 30.0, 1e-9);
+  EXPECT_NEAR(f[f.size() - 2], 0.0, 1e-9);
+  EXPECT_THROW(orient::writeTraceCsv(csv, rec, tr, nullptr, {}, 1, std::span(ref).first(3)),
+               std::invalid_argument);
+
+  // The .npy: format 1.0 header with the shape, then the same numbers as the CSV, row-major float64.
+  std::ostringstream npy;
+  const std::vector<std::string> cols = orient::writeTraceNpy(npy, rec, tr, nullptr, {}, 2, ref);
+  const std::string b = npy.str();
+  ASSERT_GT(b.size(), 10u);
+  EXPECT_EQ(b.substr(0, 8), std::string("\x93NUMPY\x01\x00", 8));
+  const std::size_t hlen = static_cast<unsigned char>(b[8]) | (static_cast<unsigned char>(b[9]) << 8);
+  EXPECT_EQ((10 + hlen) % 64, 0u);
+  const std::string hdr = b.substr(10, hlen);
+  const std::size_t rows = (rec.size() + 1) / 2;
+  EXPECT_NE(hdr.find("'descr': '<f8'"), std::string::npos) << hdr;
+  EXPECT_NE(hdr.find("'shape': (" + std::to_string(rows) + ", " + std::to_string(cols.size()) + ")"),
+            std::string::npos)
+      << hdr;
+  ASSERT_EQ(b.size(), 10 + hlen + rows * cols.size() * sizeof(double));
+  EXPECT_EQ(cols.back(), "ref_yaw_deg");
+  auto value = [&](std::size_t r, std::size_t c) {
+    double v = 0;
+    std::memcpy(&v, b.data() + 10 + hlen + (r * cols.size() + c) * sizeof(double), sizeof v);
+    return v;
+  };
+  EXPECT_DOUBLE_EQ(value(1, 0), rec.t[2]);             // stride 2: row 1 is sample 2
+  EXPECT_NEAR(value(1, cols.size() - 3), 30.0, 1e-9);  // ref_roll_deg
+  EXPECT_TRUE(std::isnan(value(0, cols.size() - 1)));  // no reference on sample 0
+  EXPECT_DOUBLE_EQ(value(rows - 1, 19), tr.quat(static_cast<Eigen::Index>(2 * (rows - 1)), 0));  // qw
+  EXPECT_EQ(cols[19], "qw");
+}
+
 orient::SensitivityResult study(const Recording& rec) {
   const std::vector<orient::SensitivityStart> q0s = orient::defaultSensitivityStarts();
   orient::SensitivityResult r = orient::sensitivityStudy(rec, orient::Ekf21Params{}, q0s);
@@ -236,11 +292,22 @@ fs::path tempDir(const std::string& name) {
   return d;
 }
 
-/// Simulated still recording as CSV (t,gx,gy,gz,ax,ay,az,mx,my,mz).
-fs::path writeSimCsv(const fs::path& dir, const std::string& scenario, double duration) {
+/// Simulated recording as CSV (t,gx,gy,gz,ax,ay,az,mx,my,mz); with `ref`, its true orientation as an
+/// orientation CSV (t,qw,qx,qy,qz) at *ref.
+fs::path writeSimCsv(const fs::path& dir, const std::string& scenario, double duration,
+                     const fs::path* ref = nullptr) {
   orient::SimConfig c = orient::simScenario(scenario);
   c.duration = duration;
   const orient::SimResult sim = orient::simulate(c);
+  if (ref) {
+    std::ofstream r(*ref);
+    r.precision(17);
+    r << "t,qw,qx,qy,qz\n";
+    for (const orient::SimTruth& x : sim.truth) {
+      r << x.t << ',' << x.q_earth_body.w() << ',' << x.q_earth_body.x() << ',' << x.q_earth_body.y() << ','
+        << x.q_earth_body.z() << '\n';
+    }
+  }
   const fs::path p = dir / (scenario + ".csv");
   std::ofstream f(p);
   f.precision(17);
@@ -256,6 +323,14 @@ fs::path writeSimCsv(const fs::path& dir, const std::string& scenario, double du
 
 int runCli(const std::string& args, const fs::path& log) {
   const std::string cmd = "\"" + kCli.string() + "\" " + args + " > \"" + log.string() + "\" 2>&1";
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+/// As runCli, with standard output and standard error in separate files.
+int runCli2(const std::string& args, const fs::path& out, const fs::path& err) {
+  const std::string cmd =
+      "\"" + kCli.string() + "\" " + args + " > \"" + out.string() + "\" 2> \"" + err.string() + "\"";
   const int rc = std::system(cmd.c_str());
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
@@ -331,26 +406,114 @@ std::string findChromium() {
   return {};
 }
 
-TEST(ReportCli, ReportPageLoadsEveryFigureInHeadlessChromium) {
+TEST(ReportCli, ReportQuietPrintsNothingAndStillWritesTheNumbers) {
+  REQUIRE_CLI();
+  const fs::path d = tempDir("quiet");
+  const fs::path csv = writeSimCsv(d, "still", 8);
+  ASSERT_EQ(runCli2("report \"" + csv.string() + "\" -q --no-plots -o \"" + (d / "r").string() + "\"",
+                    d / "out", d / "err"),
+            0)
+      << readFile(d / "err");
+  EXPECT_EQ(readFile(d / "out"), "");
+  EXPECT_TRUE(nlohmann::json::parse(readFile(d / "r" / "report.json"))["samples"].get<int>() > 700);
+  EXPECT_FALSE(readFile(d / "r" / "trace.csv").empty());
+  // Without -q the table and the location are printed; REFERENCE with --no-reference is a usage error.
+  ASSERT_EQ(runCli2("report \"" + csv.string() + "\" --no-plots -o \"" + (d / "r").string() + "\"", d / "out",
+                    d / "err"),
+            0);
+  EXPECT_NE(readFile(d / "out").find("noise_still_dB"), std::string::npos);
+  EXPECT_EQ(runCli("report \"" + csv.string() + "\" \"" + csv.string() +
+                       "\" --no-reference --no-plots -o \"" + (d / "r").string() + "\"",
+                   d / "log"),
+            2)
+      << readFile(d / "log");
+  fs::remove_all(d);
+}
+
+// A BROAD trial is its own reference: the RMSE, the error and the reference orientation are there
+// without passing the file twice, and --no-reference leaves them out.
+TEST(ReportCli, BroadInputIsItsOwnReference) {
+  REQUIRE_CLI();
+  const char* env = std::getenv("ORIENT_SHARED_DIR");  // overrides the build's default, as for pytest
+  const fs::path trial = fs::path(env && *env ? env : ORIENT_SHARED_DIR) / "data" / "broad" /
+                         "35_disturbed_attached_magnet_4cm.hdf5";
+  if (!fs::exists(trial)) GTEST_SKIP() << trial << " absent (the shared BROAD data): not tested";
+  const fs::path d = tempDir("broad");
+  ASSERT_EQ(runCli2("report \"" + trial.string() + "\" --no-plots -o \"" + (d / "r").string() + "\"",
+                    d / "out", d / "err"),
+            0)
+      << readFile(d / "err");
+  const auto meta = nlohmann::json::parse(readFile(d / "r" / "report.json"));
+  ASSERT_TRUE(meta.contains("rmse_deg")) << meta.dump();
+  EXPECT_EQ(meta["reference_source"], "input (opt_quat)");
+  const double total = meta["rmse_deg"]["total"].get<double>();
+  EXPECT_GT(total, 0.1);
+  EXPECT_LT(total, 60.0);
+  EXPECT_NE(readFile(d / "out").find("RMSE against"), std::string::npos);
+  std::ifstream tf(d / "r" / "trace.csv");
+  std::string header;
+  std::getline(tf, header);
+  EXPECT_NE(header.find("err_total_deg"), std::string::npos);
+  EXPECT_NE(header.find("ref_roll_deg"), std::string::npos);
+  const auto cols = meta["trace_npy_columns"];
+  ASSERT_TRUE(cols.is_array());
+  EXPECT_EQ(cols.back(), "ref_yaw_deg");
+  EXPECT_EQ(meta["frame"], "enu");
+
+  ASSERT_EQ(runCli2("report \"" + trial.string() + "\" --no-reference -q --no-plots -o \"" +
+                        (d / "n").string() + "\"",
+                    d / "out", d / "err"),
+            0)
+      << readFile(d / "err");
+  const auto meta2 = nlohmann::json::parse(readFile(d / "n" / "report.json"));
+  EXPECT_FALSE(meta2.contains("rmse_deg"));
+  EXPECT_EQ(readFile(d / "out"), "");
+  fs::remove_all(d);
+}
+
+/// The integer value of attribute `name` on the DOM dump's <body>, or -1000 if absent.
+long bodyAttr(const std::string& dom, const std::string& name) {
+  const std::regex re(name + "=\"(-?[0-9]+)\"");
+  std::smatch m;
+  return std::regex_search(dom, m, re) ? std::stol(m[1].str()) : -1000;
+}
+
+// The page is one self-contained file: every figure is embedded (and also written as a PNG file beside
+// it), nothing is loaded from the network, and in a real browser every figure decodes and the 3D replay
+// draws both views and changes when the slider is moved.
+TEST(ReportCli, ReportPageIsSelfContainedAndReplayMovesInHeadlessChromium) {
   REQUIRE_CLI();
   if (!fs::exists(fs::path(ORIENT_BINARY_DIR) / "python" / "orient" / "report.py")) {
     GTEST_SKIP() << "the Python package (with orient/report.py) is not in the build tree (PYTHON off)";
   }
   const fs::path d = tempDir("page");
-  const fs::path csv = writeSimCsv(d, "still", 20);
+  const fs::path ref = d / "truth.csv";
+  const fs::path csv = writeSimCsv(d, "slow", 20, &ref);
   const fs::path out = d / "report";
-  ASSERT_EQ(runCli("report \"" + csv.string() + "\" -o \"" + out.string() + "\"", d / "log"), 0)
+  ASSERT_EQ(runCli("report \"" + csv.string() + "\" \"" + ref.string() + "\" -o \"" + out.string() + "\"",
+                   d / "log"),
+            0)
       << readFile(d / "log");
   const std::string page = readFile(out / "index.html");
   ASSERT_FALSE(page.empty());
-  std::set<std::string> imgs;
-  const std::regex img_re("<img src=\"([^\"]+)\"");
+  std::set<std::string> files;
+  const std::regex img_re("<img src=\"data:image/png;base64,[A-Za-z0-9+/=]+\" data-file=\"([^\"]+)\"");
   for (auto it = std::sregex_iterator(page.begin(), page.end(), img_re); it != std::sregex_iterator(); ++it) {
-    imgs.insert((*it)[1].str());
+    files.insert((*it)[1].str());
   }
-  // Orientation, 3 signal figures, biases, 3 spectra, 3 histograms.
-  EXPECT_GE(imgs.size(), 11u);
-  for (const std::string& name : imgs) EXPECT_TRUE(isPng(out / name)) << name;
+  // Orientation, error, biases, 3 signal figures, 3 spectra, 3 histograms.
+  EXPECT_GE(files.size(), 12u);
+  for (const std::string& name : files) EXPECT_TRUE(isPng(out / name)) << name;
+  EXPECT_TRUE(files.count("error.png"));
+  // Self-contained: no external script, style or image.
+  EXPECT_EQ(page.find("src=\"http"), std::string::npos);
+  EXPECT_EQ(page.find("href=\"http"), std::string::npos);
+  EXPECT_EQ(page.find("<script src"), std::string::npos);
+  EXPECT_NE(page.find("id=\"replay-data\""), std::string::npos);
+  EXPECT_NE(page.find("id=\"replay-ref\""), std::string::npos);
+  // What a user looks for first comes first: the replay and the orientation before the dB table.
+  EXPECT_LT(page.find("id=\"replay\""), page.find("data-file=\"orientation.png\""));
+  EXPECT_LT(page.find("data-file=\"biases.png\""), page.find("noise reduction, still [dB]"));
 
   const std::string chromium = findChromium();
   if (chromium.empty()) GTEST_SKIP() << "chromium not installed: page checked without a browser";
@@ -360,15 +523,23 @@ TEST(ReportCli, ReportPageLoadsEveryFigureInHeadlessChromium) {
       "\" --headless --no-sandbox --disable-gpu --disable-background-networking "
       "--disable-component-update --disable-sync --no-first-run --virtual-time-budget=10000 "
       "--user-data-dir=\"" +
-      profile.string() + "\" --dump-dom \"file://" + (out / "index.html").string() + "\" > \"" +
+      profile.string() + "\" --dump-dom \"file://" + (out / "index.html").string() + "#selftest\" > \"" +
       (d / "dom.html").string() + "\" 2>/dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   const std::string dom = readFile(d / "dom.html");
-  const std::string n = std::to_string(imgs.size());
+  const std::string n = std::to_string(files.size());
   EXPECT_NE(dom.find("data-figures=\"" + n + "\""), std::string::npos) << dom.substr(0, 400);
   EXPECT_NE(dom.find("data-figures-loaded=\"" + n + "\""), std::string::npos) << "not every figure loaded";
-  for (const std::string& name : imgs) EXPECT_NE(dom.find(name), std::string::npos) << name;
   EXPECT_EQ(dom.find("data-loaded=\"0\""), std::string::npos);
+  // The replay: frames at about 20 per second, both views drawn (a 420×320 view with the board, its axes
+  // and the grid has thousands of non-white pixels) and the estimate's view changes when the slider moves.
+  const long frames = bodyAttr(dom, "data-replay-frames");
+  EXPECT_GE(frames, 300);
+  EXPECT_LE(frames, 3600);
+  EXPECT_GT(bodyAttr(dom, "data-replay-ink"), 2000) << "blank estimate view";
+  EXPECT_GT(bodyAttr(dom, "data-replay-ref-ink"), 2000) << "blank reference view";
+  EXPECT_GT(bodyAttr(dom, "data-replay-diff"), 200) << "the view did not change when the slider moved";
+  EXPECT_EQ(bodyAttr(dom, "data-replay-slider"), (frames - 1) / 2);
   fs::remove_all(d);
 }
 

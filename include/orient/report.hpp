@@ -177,12 +177,23 @@ struct AnalysisResult {
 /// t, gyr_x..z, acc_x..z, mag_x..z, rate_x..z, lin_acc_x..z, field_x..z, qw, qx, qy, qz, roll_deg,
 /// pitch_deg, yaw_deg, bias_gyr_x..z, bias_acc_x..z, bias_mag_x..z, sigma_gyr_x..z, sigma_acc_x..z,
 /// sigma_mag_x..z, flags; then, if `errors` is given (one value per sample), err_total_deg,
-/// err_heading_deg, err_inclination_deg, err_mask (1 = row scored). NaN written as "nan".
+/// err_heading_deg, err_inclination_deg, err_mask (1 = row scored); then, if `reference` is given (one
+/// q_earth_body per sample, NaN where there is none), ref_qw, ref_qx, ref_qy, ref_qz, ref_roll_deg,
+/// ref_pitch_deg, ref_yaw_deg (ZYX, as roll_deg..yaw_deg). NaN written as "nan".
 /// @param stride write every stride-th row (≥ 1), to keep plots light.
 /// @throws std::invalid_argument on length mismatch or stride 0; IoError if the stream fails.
 void writeTraceCsv(std::ostream& out, const Recording& rec, const FilterTrace& trace,
                    const ErrorSeries* errors = nullptr, std::span<const std::uint8_t> error_mask = {},
-                   std::size_t stride = 1);
+                   std::size_t stride = 1, std::span<const Quat<double>> reference = {});
+
+/// The same table as writeTraceCsv (same columns, same rows) as a NumPy .npy file (format 1.0,
+/// little-endian float64, C order, shape (rows, columns)): read in one call by numpy.load(), exact,
+/// and about a tenth of the time to write and read. Returns the column names (the file holds none).
+/// @throws as writeTraceCsv.
+std::vector<std::string> writeTraceNpy(std::ostream& out, const Recording& rec, const FilterTrace& trace,
+                                       const ErrorSeries* errors = nullptr,
+                                       std::span<const std::uint8_t> error_mask = {}, std::size_t stride = 1,
+                                       std::span<const Quat<double>> reference = {});
 
 // ------------------------------------------------------------------------------------------------
 // Initial-orientation sensitivity (orient sensitivity)
