@@ -62,13 +62,20 @@ bool isHdf5Input(const std::string& path) {
 
 void reportCommand(ReportCliOptions o) {
   std::string reference_source = "given";
+  const bool ned = o.rec.filter.frame == "ned" || o.rec.filter.frame == "NED";
   if (o.reference.empty() && !o.no_reference && isHdf5Input(o.rec.input)) {
-    o.reference = o.rec.input;  // a BROAD trial carries its optical reference (opt_quat)
-    reference_source = "input (opt_quat)";
+    if (ned) {
+      warn(
+          "--frame ned: the input's own reference (opt_quat, ENU) is not compared; pass the file as "
+          "REFERENCE to compare in ENU");
+    } else {
+      o.reference = o.rec.input;  // a BROAD trial carries its optical reference (opt_quat)
+      reference_source = "input (opt_quat)";
+    }
   }
   if (!o.reference.empty() && o.no_reference)
     throw UsageError("REFERENCE and --no-reference exclude each other");
-  if (!o.reference.empty() && (o.rec.filter.frame == "ned" || o.rec.filter.frame == "NED")) {
+  if (!o.reference.empty() && ned) {
     warn("a reference is compared in ENU: --frame ned ignored");
   }
   if (!o.reference.empty()) o.rec.filter.frame = "enu";

@@ -19,7 +19,8 @@ histograms.
 
 Speed: every time-series curve is thinned for display to a few thousand points with each bin's minimum
 and maximum kept (:func:`orient.plot.decimate_minmax`: peaks survive, nothing is averaged away), and
-the figures are drawn in parallel worker processes (one per processor, at most 4).
+the figures are drawn in parallel worker processes when processors are idle (one per idle processor, at
+most 4; ``ORIENT_REPORT_JOBS=N`` sets the number).
 """
 
 import base64
@@ -115,8 +116,12 @@ def _fig_spectra(analysis, key, unit):
         top, bot = axes[0, j], axes[1, j]
         top.semilogx(f[keep], raw[keep], lw=2.6, color="C0", alpha=0.55, label="raw")
         top.semilogx(f[keep], flt[keep], lw=1.0, color="C3", ls=(0, (4, 2)), label="filtered")
-        bot.semilogx(f[keep], raw[keep] - flt[keep], lw=1.0, color="k")
+        diff = raw[keep] - flt[keep]
+        bot.semilogx(f[keep], diff, lw=1.0, color="k")
         bot.axhline(0.0, color="grey", lw=0.6)
+        # At least ±0.5 dB, so that a difference of a few hundredths of a dB looks as small as it is.
+        span = max(0.5, float(np.nanmax(np.abs(diff))) * 1.1) if np.isfinite(diff).any() else 0.5
+        bot.set_ylim(-span, span)
         for ax in (top, bot):
             ax.axvspan(lo, hi, color="grey", alpha=0.08, lw=0)
             ax.grid(True, alpha=0.3)
@@ -133,22 +138,33 @@ def _fig_spectra(analysis, key, unit):
 
 
 def _fig_histograms(analysis, key, unit):
-    fig, axes = _figure(3, ncols=2, height=2.0, width=10.0, sharex=False, top=0.6, hspace=0.55, wspace=0.15)
+    """Per axis: the raw and the filtered distribution about their own means (the means, which differ by
+    bias and gravity, are in the legend), as densities so that different bin widths compare."""
+    fig, axes = _figure(1, ncols=3, height=3.4, width=11.0, sharex=False, left=0.7, top=0.75, bottom=0.6,
+                        wspace=0.18)
     for j, a in enumerate(_AXES):
         name, sc = _scope(analysis[key][a])
         h = sc["histogram"]
-        for c, (which, color) in enumerate((("raw", "C0"), ("filtered", "C1"))):
-            ax = axes[j, c]
+        ax = axes[0, j]
+        for which, color, fill in (("raw", "C0", True), ("filtered", "C3", False)):
             edges = np.asarray(h[f"{which}_edges"], dtype=float)
             counts = np.asarray(h[f"{which}_counts"], dtype=float)
-            ax.stairs(counts, edges, fill=True, color=color, alpha=0.6)
+            widths = np.diff(edges)
+            total = counts.sum()
+            dens = counts / (total * widths) if total > 0 else counts
             st = sc[which]
-            ax.set_title(f"{which} {a} ({name}): mean {st['mean']:.4g} {unit}, σ {st['std']:.3g} {unit}",
-                         fontsize="small")
-            ax.grid(True, alpha=0.3)
-            if j == 2:
-                ax.set_xlabel(f"{key} {a} [{unit}]")
-    fig.suptitle(f"{key}: histograms, raw vs filtered")
+            label = f"{which}: mean {st['mean']:.4g}, σ {st['std']:.3g}"
+            if fill:
+                ax.stairs(dens, edges - st["mean"], fill=True, color=color, alpha=0.45, label=label)
+            else:
+                ax.stairs(dens, edges - st["mean"], color=color, lw=1.3, label=label)
+        ax.set_title(f"{a} ({name})", fontsize="medium", y=1.0)
+        ax.set_xlabel(f"{key} {a} − its mean [{unit}]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="x-small", loc="upper right")
+        if j == 0:
+            ax.set_ylabel(f"density [1/({unit})]")
+    fig.suptitle(f"{key}: distributions, raw vs filtered, each about its own mean")
     return fig
 
 
@@ -289,23 +305,62 @@ def _replay_html(data):
 _TASKS = []  # (file name, function, args): filled before the worker processes fork, read by index
 
 
+# Titles at a fixed height: matplotlib otherwise measures every axes' tick labels at each draw to place
+# the title clear of them (a fifth of the drawing time here, and no axes has ticks on top).
+_RC = {"axes.titley": 1.0}
+
+
 def _render_task(i):
+    import matplotlib
+
     name, fn, args = _TASKS[i]
-    fig = fn(*args)
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=_DPI, format="png")
+    with matplotlib.rc_context(_RC):
+        fig = fn(*args)
+        buf = io.BytesIO()
+        # zlib level 3 instead of 6: a fifth of the encoding time for 1 % more bytes.
+        fig.savefig(buf, dpi=_DPI, format="png", pil_kwargs={"compress_level": 3})
     return buf.getvalue()
+
+
+def _idle_processors():
+    """Processors not busy with other work (count minus the 1-minute load average, at least 1): a
+    worker process costs about 40 % more processor time than drawing in this one (copy-on-write
+    after fork), which pays only where a processor would otherwise stay idle."""
+    n = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        load = 0.0
+    return max(1, int(n - load + 0.5))
+
+
+def _warm_up():
+    """Draw a small figure once in the parent, so that the forked workers inherit matplotlib's font
+    and text caches instead of each building its own."""
+    import matplotlib
+
+    with matplotlib.rc_context(_RC):
+        fig, axes = _plot.new_figure(3.0, 2.0)
+        axes[0, 0].plot([0, 1], [0, 1])
+        axes[0, 0].set_title("warm-up μ σ ω °")
+        axes[0, 0].set_xlabel("time [s]")
+        fig.suptitle("x")
+        fig.savefig(io.BytesIO(), dpi=_DPI, format="png")
 
 
 def _render_all(tasks):
     """PNG bytes of every task, in order; in worker processes when there is more than one processor."""
     global _TASKS
     _TASKS = tasks
-    workers = min(4, os.cpu_count() or 1, len(tasks))
+    workers = min(4, _idle_processors(), len(tasks))
+    env = os.environ.get("ORIENT_REPORT_JOBS", "")
+    if env.isdigit() and int(env) > 0:
+        workers = min(int(env), len(tasks))
     try:
         if workers > 1:
             import multiprocessing as mp
 
+            _warm_up()
             ctx = mp.get_context("fork")
             # Largest figures first so that the last one to finish is a small one.
             order = sorted(range(len(tasks)), key=lambda i: -_COST.get(tasks[i][1], 1))
@@ -411,7 +466,7 @@ def render(out_dir):
                             f"{key}: power spectral density, raw (broad blue) and filtered (dashed red); below, "
                             "their difference."))
             figs.append(add(f"histograms_{key}.png", _fig_histograms, (analysis, key, unit),
-                            f"{key}: histograms, raw vs filtered."))
+                            f"{key}: distributions of raw and filtered samples, each about its own mean."))
         sections.append((text, figs))
 
     sens = _load_json(os.path.join(out_dir, "sensitivity.json"))

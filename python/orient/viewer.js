@@ -7,9 +7,9 @@
 // (q_earth_body per frame, flattened), optional "ref" (same layout, null where there is none), optional
 // "err" (total error, deg)}.
 //
-// Opened with "#selftest" in the URL, the page draws the first frame, moves the slider to the middle
+// Opened with "#selftest" in the URL, the page draws the start frame, moves the slider to the middle
 // (through the same input event as a user) and writes on <body>: data-replay-frames, data-replay-ink
-// (non-white pixels of the first frame), data-replay-diff (pixels that differ between the two frames),
+// (non-white pixels of the start frame), data-replay-diff (pixels that differ between the two frames),
 // data-replay-ref-ink (the reference view's non-white pixels, -1 without one); a headless browser's DOM
 // dump then tells whether the views render and move.
 (function () {
@@ -73,7 +73,7 @@
     { d: [0, 0, 1.0], col: '#1f77b4', name: 'z' }];
   var LIGHT = [0.35, -0.45, 0.82];
 
-  function draw(view, q) {
+  function draw(view, q, missing) {
     var cv = view.canvas, ctx = cv.getContext('2d');
     var W = cv.width, Hh = cv.height, B = basis(), s = Math.min(W, Hh) * 0.22, dist = 7;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
@@ -101,7 +101,7 @@
     });
     if (!q) {
       ctx.fillStyle = '#888';
-      ctx.fillText('no orientation at this time', 10, 20);
+      ctx.fillText(missing, 10, 20);
       return;
     }
     var P = V.map(function (v) { return toDisplay(rotate(q, v)); });
@@ -156,7 +156,7 @@
     if (D.err && D.err[cur] !== null) lines += ', error ' + D.err[cur].toFixed(2) + '°';
     views.forEach(function (v, k) {
       var q = quatAt(v.q, cur);
-      draw(v, q);
+      draw(v, q, k ? 'no reference at this time' : 'no estimate at this time');
       lines += (k ? '\nreference ' : '\nestimate  ');
       if (q) {
         var e = euler(q);
@@ -215,8 +215,12 @@
     });
   });
 
+  // Start at the first frame that has every view's orientation (a reference may begin late).
+  var start = 0;
+  while (start < N - 1 && views.some(function (v) { return !quatAt(v.q, start); })) start++;
+  if (start === N - 1 && views.some(function (v) { return !quatAt(v.q, start); })) start = 0;
   slider.max = String(N - 1);
-  show(0);
+  show(start);
 
   if (window.location.hash.indexOf('selftest') >= 0) {
     var c0 = views[0].canvas, ctx0 = c0.getContext('2d');

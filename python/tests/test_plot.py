@@ -56,3 +56,30 @@ def test_plot_psd_histogram_error(run, tmp_path):
     save(plot.plot_error(s["t"], e, mask=s["t"] > 5), tmp_path, "err")
     fig = plot.plot_error(s["t"], {"ekf": e, "copy": e})
     assert isinstance(fig, Figure) and len(fig.axes[0].lines) == 2
+
+
+def test_decimate_minmax_keeps_peaks_and_order():
+    t = np.arange(100_000) * 0.01
+    y = np.zeros_like(t)
+    y[12_345], y[777] = 5.0, -3.0
+    y[50_000:50_100] = np.nan  # a gap stays a gap where a whole bin is missing
+    tt, yy = plot.decimate_minmax(t, y, max_points=2000)
+    assert tt.shape == yy.shape and tt.shape[0] <= 2000 + 100
+    assert np.nanmax(yy) == 5.0 and np.nanmin(yy) == -3.0
+    assert np.all(np.diff(tt) >= 0)
+    assert np.isnan(yy).any()
+    short_t, short_y = plot.decimate_minmax(t[:50], y[:50])
+    assert short_t.shape == (50,)
+
+
+def test_break_wraps_has_no_jump_across_the_panel():
+    t = np.arange(20_000) * 0.01
+    deg = (t * 90.0 + 180.0) % 360.0 - 180.0  # yaw turning at 90 deg/s: wraps every 4 s
+    for max_points in (2000, 100_000):  # thinned and not
+        tt, yy = plot.break_wraps(t, deg, max_points=max_points)
+        d = np.abs(np.diff(yy))
+        assert np.all(d[np.isfinite(d)] <= 180.0)
+        assert np.isnan(yy).sum() >= 45  # one break per wrap (200 s / 4 s = 50)
+        assert np.nanmax(yy) > 170 and np.nanmin(yy) < -170
+    fig = plot.plot_orientation(t, np.column_stack([deg, 0 * deg, deg]), reference=np.column_stack([deg] * 3))
+    assert len(fig.axes[0].lines) == 2
