@@ -322,15 +322,18 @@ fs::path writeSimCsv(const fs::path& dir, const std::string& scenario, double du
 }
 
 int runCli(const std::string& args, const fs::path& log) {
-  const std::string cmd = "\"" + kCli.string() + "\" " + args + " > \"" + log.string() + "\" 2>&1";
+  // Built by append: GCC 12 reports a false -Wrestrict on "literal" + std::string here.
+  std::string cmd = "\"";
+  cmd.append(kCli.string()).append("\" ").append(args).append(" > \"").append(log.string()).append("\" 2>&1");
   const int rc = std::system(cmd.c_str());
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
 /// As runCli, with standard output and standard error in separate files.
 int runCli2(const std::string& args, const fs::path& out, const fs::path& err) {
-  const std::string cmd =
-      "\"" + kCli.string() + "\" " + args + " > \"" + out.string() + "\" 2> \"" + err.string() + "\"";
+  std::string cmd = "\"";
+  cmd.append(kCli.string()).append("\" ").append(args).append(" > \"").append(out.string());
+  cmd.append("\" 2> \"").append(err.string()).append("\"");
   const int rc = std::system(cmd.c_str());
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
@@ -473,9 +476,14 @@ TEST(ReportCli, BroadInputIsItsOwnReference) {
 
 /// The integer value of attribute `name` on the DOM dump's <body>, or -1000 if absent.
 long bodyAttr(const std::string& dom, const std::string& name) {
-  const std::regex re(name + "=\"(-?[0-9]+)\"");
-  std::smatch m;
-  return std::regex_search(dom, m, re) ? std::stol(m[1].str()) : -1000;
+  const std::string key = name + "=\"";
+  const std::size_t p = dom.find(key);
+  if (p == std::string::npos) return -1000;
+  try {
+    return std::stol(dom.substr(p + key.size(), 24));
+  } catch (const std::exception&) {
+    return -1000;
+  }
 }
 
 // The page is one self-contained file: every figure is embedded (and also written as a PNG file beside
@@ -496,10 +504,21 @@ TEST(ReportCli, ReportPageIsSelfContainedAndReplayMovesInHeadlessChromium) {
       << readFile(d / "log");
   const std::string page = readFile(out / "index.html");
   ASSERT_FALSE(page.empty());
+  // Every <img> is an embedded PNG followed by the name of its file (searched by hand: std::regex
+  // recurses per character and overflows the stack on 100 kB of base64).
   std::set<std::string> files;
-  const std::regex img_re("<img src=\"data:image/png;base64,[A-Za-z0-9+/=]+\" data-file=\"([^\"]+)\"");
-  for (auto it = std::sregex_iterator(page.begin(), page.end(), img_re); it != std::sregex_iterator(); ++it) {
-    files.insert((*it)[1].str());
+  const std::string img = "<img src=\"data:image/png;base64,";
+  for (std::size_t p = page.find(img); p != std::string::npos; p = page.find(img, p + 1)) {
+    const std::size_t b = p + img.size();
+    const std::size_t e = page.find('"', b);
+    ASSERT_NE(e, std::string::npos);
+    ASSERT_GT(e - b, 1000u);
+    EXPECT_EQ(page.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/=", b),
+              e);
+    const std::string attr = "\" data-file=\"";
+    ASSERT_EQ(page.compare(e, attr.size(), attr), 0);
+    const std::size_t ne = page.find('"', e + attr.size());
+    files.insert(page.substr(e + attr.size(), ne - e - attr.size()));
   }
   // Orientation, error, biases, 3 signal figures, 3 spectra, 3 histograms.
   EXPECT_GE(files.size(), 12u);
