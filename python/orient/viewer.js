@@ -7,7 +7,7 @@
 // (q_earth_body per frame, flattened), optional "ref" (same layout, null where there is none), optional
 // "err" (total error, deg)}.
 //
-// Opened with "#selftest" in the URL, the page draws the start frame, moves the slider to the middle
+// "#t=SECONDS" in the URL opens the replay at that time. Opened with "#selftest" in the URL, the page draws the start frame, moves the slider to the middle
 // (through the same input event as a user) and writes on <body>: data-replay-frames, data-replay-ink
 // (non-white pixels of the start frame), data-replay-diff (pixels that differ between the two frames),
 // data-replay-ref-ink (the reference view's non-white pixels, -1 without one); a headless browser's DOM
@@ -219,6 +219,9 @@
   var start = 0;
   while (start < N - 1 && views.some(function (v) { return !quatAt(v.q, start); })) start++;
   if (start === N - 1 && views.some(function (v) { return !quatAt(v.q, start); })) start = 0;
+  // "#t=SECONDS" in the URL opens the replay at that time (e.g. to link to a moment).
+  var mt = /(?:^#|[#&])t=([0-9.]+)/.exec(window.location.hash);
+  if (mt) start = frameAt(D.t[0] + parseFloat(mt[1]));
   slider.max = String(N - 1);
   show(start);
 
