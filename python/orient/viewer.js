@@ -7,8 +7,9 @@
 // (q_earth_body per frame, flattened), optional "ref" (same layout, null where there is none), optional
 // "err" (total error, deg)}.
 //
-// "#t=SECONDS" in the URL opens the replay at that time. Opened with "#selftest" in the URL, the page draws the start frame, moves the slider to the middle
-// (through the same input event as a user) and writes on <body>: data-replay-frames, data-replay-ink
+// "#t=SECONDS" in the URL opens the replay at that time. Opened with "#selftest" in the URL, the page
+// draws the start frame, moves the slider to the middle (through the same input event as a user) and
+// writes on <body>: data-replay-frames, data-replay-ink
 // (non-white pixels of the start frame), data-replay-diff (pixels that differ between the two frames),
 // data-replay-ref-ink (the reference view's non-white pixels, -1 without one); a headless browser's DOM
 // dump then tells whether the views render and move.
