@@ -185,12 +185,63 @@ FilterConfig resolveFilter(const FilterOptions& o) {
   return c;
 }
 
-const std::vector<std::string>& estimateColumns() {
-  static const std::vector<std::string> cols = {
-      "t",   "qw",  "qx",  "qy",  "qz",  "roll_deg", "pitch_deg", "yaw_deg", "wx",
-      "wy",  "wz",  "lax", "lay", "laz", "fx",       "fy",        "fz",      "bgx",
-      "bgy", "bgz", "bax", "bay", "baz", "bmx",      "bmy",       "bmz",     "flags"};
-  return cols;
+const std::vector<std::string>& estimateColumns(bool legacy) {
+  static const std::vector<std::string> cols = {"t",  // in s
+                                                "qw",
+                                                "qx",
+                                                "qy",
+                                                "qz",
+                                                "roll_deg",
+                                                "pitch_deg",
+                                                "yaw_deg",  //
+                                                "rate_x_rad_s",
+                                                "rate_y_rad_s",
+                                                "rate_z_rad_s",  //
+                                                "lin_acc_x_m_s2",
+                                                "lin_acc_y_m_s2",
+                                                "lin_acc_z_m_s2",  //
+                                                "field_x_uT",
+                                                "field_y_uT",
+                                                "field_z_uT",  //
+                                                "bias_gyr_x_rad_s",
+                                                "bias_gyr_y_rad_s",
+                                                "bias_gyr_z_rad_s",  //
+                                                "bias_acc_x_m_s2",
+                                                "bias_acc_y_m_s2",
+                                                "bias_acc_z_m_s2",  //
+                                                "bias_mag_x_uT",
+                                                "bias_mag_y_uT",
+                                                "bias_mag_z_uT",
+                                                "flags"};
+  static const std::vector<std::string> old = {"t",       "qw",  "qx",  "qy",  "qz",  "roll_deg", "pitch_deg",
+                                               "yaw_deg", "wx",  "wy",  "wz",  "lax", "lay",      "laz",
+                                               "fx",      "fy",  "fz",  "bgx", "bgy", "bgz",      "bax",
+                                               "bay",     "baz", "bmx", "bmy", "bmz", "flags"};
+  return legacy ? old : cols;
+}
+
+std::string estimateColumnsHelp() {
+  return "Output columns (CSV header / JSON keys; the name ends with the unit):\n"
+         "  t                          time stamp of the input row [s]\n"
+         "  qw,qx,qy,qz                orientation, sensor-to-earth (ENU, or NED with --frame ned), w >= 0\n"
+         "  roll_deg,pitch_deg,yaw_deg ZYX Euler angles of that quaternion [deg]\n"
+         "  rate_{x,y,z}_rad_s         angular rate minus the gyroscope bias, sensor frame [rad/s]\n"
+         "  lin_acc_{x,y,z}_m_s2       linear acceleration (gravity and bias removed), sensor frame [m/s^2]\n"
+         "  field_{x,y,z}_uT           magnetic field minus the magnetometer bias/disturbance [uT] (NaN in "
+         "6D)\n"
+         "  bias_gyr_{x,y,z}_rad_s     gyroscope bias estimate [rad/s]\n"
+         "  bias_acc_{x,y,z}_m_s2      accelerometer bias estimate [m/s^2]\n"
+         "  bias_mag_{x,y,z}_uT        magnetometer bias / disturbance estimate [uT] (NaN in 6D)\n"
+         "  flags                      sum of: 1 initialising, 2 still, 4 mag disturbed (magnetometer "
+         "update\n"
+         "                             skipped: field norm or dip off the reference), 8 acc disturbed,\n"
+         "                             16 rejected (NaN/Inf or non-increasing t: previous estimate),\n"
+         "                             32 reinitialised, 64 gyr saturated, 128 gap, 256 no magnetometer,\n"
+         "                             512 acc skipped, 1024 mag inflated, 2048 acc inflated\n"
+         "--legacy-columns writes the former names wx..wz, lax..laz, fx..fz, bgx..bgz, bax..baz, bmx..bmz.\n"
+         "NaN where the filter has no estimate (madgwick: everything after yaw_deg; mahony: all but rate "
+         "and\n"
+         "bias_gyr). See docs/cli.md.\n";
 }
 
 Estimator::Estimator(const FilterConfig& cfg) : cfg_(cfg) {
@@ -290,6 +341,30 @@ void Estimator::fillRow(std::span<double, kNumEstimateColumns> row, std::uint32_
   row[26] = static_cast<double>(flags);
 }
 
+std::string Estimator::finalStateSummary() const {
+  std::array<double, kNumEstimateColumns> r{};
+  fillRow(r, 0);
+  const char* frame = cfg_.frame == Frame::NED ? "NED" : "ENU";
+  std::string s = fmt::format(
+      "  final orientation (sensor-to-{}): q = [{:.4f} {:.4f} {:.4f} {:.4f}] (w x y z); roll {:.2f}°, pitch "
+      "{:.2f}°, yaw {:.2f}°\n",
+      frame, r[1], r[2], r[3], r[4], r[5], r[6], r[7]);
+  const auto vec = [&](std::size_t at, double scale, int prec) {
+    return fmt::format("[{:.{}f} {:.{}f} {:.{}f}]", r[at] * scale, prec, r[at + 1] * scale, prec,
+                       r[at + 2] * scale, prec);
+  };
+  if (std::isnan(r[17])) {
+    s += "  final biases: none estimated by this filter\n";
+    return s;
+  }
+  constexpr double kDeg = 180.0 / 3.14159265358979323846;
+  s += fmt::format("  final biases (sensor frame): gyroscope {} °/s", vec(17, kDeg, 3));
+  if (!std::isnan(r[20])) s += fmt::format(", accelerometer {} m/s²", vec(20, 1.0, 3));
+  if (!std::isnan(r[23])) s += fmt::format(", magnetometer {} µT", vec(23, 1.0, 2));
+  s += "\n";
+  return s;
+}
+
 // ---- input ------------------------------------------------------------------------------------------------
 
 void addInputOptions(CLI::App& app, InputOptions& o) {
@@ -299,17 +374,33 @@ void addInputOptions(CLI::App& app, InputOptions& o) {
          "Map logical columns to header names: gyr_x=GyroX,acc_x=AccX,... (logical names: t, gyr_x, gyr_y, "
          "gyr_z, acc_x, acc_y, acc_z, mag_x, mag_y, mag_z; defaults t,gx,gy,gz,ax,ay,az,mx,my,mz)")
       ->group(g);
-  app.add_option("--gyr-unit", o.gyr_unit, "Gyroscope unit in the file: rad/s or deg/s")
+  app.add_option("--gyr-unit", o.gyr_unit, "Gyroscope unit in the file: rad/s, deg/s (also dps) or mdps")
       ->default_str("rad/s")
       ->group(g);
-  app.add_option("--acc-unit", o.acc_unit, "Accelerometer unit in the file: m/s2 or g (9.80665 m/s²)")
+  app.add_option("--acc-unit", o.acc_unit,
+                 "Accelerometer unit in the file: m/s2 (also m/s^2), g (9.80665 m/s²) or mg (milli-g)")
       ->default_str("m/s2")
       ->group(g);
-  app.add_option("--mag-unit", o.mag_unit, "Magnetometer unit in the file: uT, nT, gauss or mG")
+  app.add_option("--mag-unit", o.mag_unit,
+                 "Magnetometer unit in the file: uT, nT, gauss (also G; 1 G = 100 µT) or mG (milligauss)")
       ->default_str("uT")
       ->group(g);
   app.add_option("--time-unit", o.time_unit, "Unit of the time column: s, ms, us or ns")
       ->default_str("s")
+      ->group(g);
+  app.add_flag("--no-header", o.no_header,
+               "The CSV has no header line: columns by position, t,gx,gy,gz,ax,ay,az[,mx,my,mz] (without t "
+               "with --rate); --columns then maps by 1-based column number, e.g. acc_x=2")
+      ->group(g);
+  app.add_option("--on-bad-line", o.on_bad_line,
+                 "A malformed data line (wrong field count, not a number, a truncated last line, serial "
+                 "noise): fail (exit 3 naming file, line, column) or skip (left out, counted and listed "
+                 "by line number in the summary). Default: fail for a file, skip for stdin")
+      ->check(CLI::IsMember({"skip", "fail"}))
+      ->group(g);
+  app.add_flag("--strict", o.strict,
+               "Plausibility checks of the first seconds (units, mapping; see docs/cli.md) are errors "
+               "(exit 3) instead of warnings")
       ->group(g);
   app.add_option("--rate", o.rate_hz, "Sampling rate in Hz: no time column needed (t = i / rate)")
       ->check(CLI::PositiveNumber)
@@ -329,7 +420,10 @@ void addInputOptions(CLI::App& app, InputOptions& o) {
 
 CsvReadOptions toCsvOptions(const InputOptions& o) {
   CsvReadOptions c;
-  c.columns = parseColumnMap(o.columns);
+  c.no_header = o.no_header;
+  c.columns = o.no_header ? parseColumnMap(o.columns, positionalColumnMap(!(o.rate_hz > 0)))
+                          : parseColumnMap(o.columns);
+  if (o.on_bad_line == "skip") c.on_bad_line = BadLinePolicy::Skip;
   c.gyr_unit = parseGyrUnit(o.gyr_unit);
   c.acc_unit = parseAccUnit(o.acc_unit);
   c.mag_unit = parseMagUnit(o.mag_unit);
@@ -351,7 +445,25 @@ CsvReadOptions toCsvOptions(const InputOptions& o) {
 }
 
 bool SampleSource::next(ImuSample& s) {
-  if (!nextRaw(s)) return false;
+  if (!nextRaw(s)) {
+    if (!ended_) {
+      ended_ = true;
+      if (plausibility_) {
+        const auto p = std::move(plausibility_);
+        report(p->findings());
+      }
+      if (report_bad_lines_at_end_ && badLineCount() > 0)
+        warn(fmt::format("{}: skipped malformed lines: {}", name_, badLineSummary()));
+    }
+    return false;
+  }
+  if (plausibility_) {
+    plausibility_->add(s);
+    if (plausibility_->ready()) {
+      const auto p = std::move(plausibility_);
+      report(p->findings());
+    }
+  }
   if (no_mag_) {
     s.has_mag = false;
     s.mag_body.setZero();
@@ -369,6 +481,29 @@ std::string SampleSource::where() const {
   return fmt::format("{}: sample {}", name_, location());
 }
 
+void SampleSource::report(const std::vector<InputWarning>& findings) const {
+  for (const auto& f : findings) {
+    if (strict_) throw DataError(name_, fmt::format("check {} failed (--strict): {}", f.check, f.message));
+    warn(fmt::format("{}: {} [check {}; --strict makes it an error]", name_, f.message, f.check));
+  }
+}
+
+std::string SampleSource::badLineSummary(std::size_t max_listed) const {
+  const std::size_t n = badLineCount();
+  if (n == 0) return {};
+  const auto lines = badLines();
+  std::string list;
+  std::size_t shown = 0;
+  for (const auto& b : lines) {
+    if (shown == max_listed) break;
+    if (!list.empty()) list += "; ";
+    list += fmt::format("line {}: {}", b.line, b.reason);
+    ++shown;
+  }
+  if (n > shown) list += fmt::format("; and {} more", n - shown);
+  return fmt::format("{} ({})", n, list);
+}
+
 DataError SampleSource::errorHere(const std::string& message) const {
   if (std::string_view(locationKind()) == "line") return DataError(name_, location(), 0, {}, message);
   return DataError(name_, fmt::format("sample {}: {}", location(), message));
@@ -379,7 +514,8 @@ namespace {
 /// CSV file through CsvImuReader; progress estimated from the bytes per line of the first 64 KiB.
 class CsvFileSource final : public SampleSource {
  public:
-  CsvFileSource(const std::string& path, const CsvReadOptions& opts) : reader_(path, opts) {
+  CsvFileSource(const std::string& path, const CsvReadOptions& opts)
+      : reader_(path, opts), fail_(opts.on_bad_line == BadLinePolicy::Fail) {
     name_ = path;
     std::error_code ec;
     size_ = fs::file_size(path, ec);
@@ -393,9 +529,20 @@ class CsvFileSource final : public SampleSource {
       if (lines > 0) bytes_per_line_ = static_cast<double>(got) / static_cast<double>(lines);
     }
   }
-  bool nextRaw(ImuSample& s) override { return reader_.next(s); }
+  bool nextRaw(ImuSample& s) override {
+    try {
+      return reader_.next(s);
+    } catch (const DataError& e) {
+      if (e.line() == 0 || !fail_) throw;
+      throw DataError(e.file(), e.line(), e.column(), e.column_name(),
+                      e.message() + " (--on-bad-line skip leaves such lines out)");
+    }
+  }
   std::size_t location() const override { return reader_.line(); }
   bool hasMag() const override { return reader_.hasMag() && !no_mag_; }
+  std::size_t badLineCount() const override { return reader_.badLineCount(); }
+  std::vector<BadLine> badLines() const override { return reader_.badLines(); }
+  std::vector<InputWarning> headerWarnings() const { return reader_.headerWarnings(); }
   double progress() const override {
     if (size_ == 0 || bytes_per_line_ <= 0) return -1;
     return std::min(1.0, static_cast<double>(reader_.line()) * bytes_per_line_ / static_cast<double>(size_));
@@ -404,6 +551,7 @@ class CsvFileSource final : public SampleSource {
 
  private:
   CsvImuReader reader_;
+  bool fail_ = true;
   std::uint64_t size_ = 0;
   double bytes_per_line_ = 0;
 };
@@ -457,6 +605,7 @@ class StdinCsvSource final : public SampleSource {
         } catch (const DataError& e) {
           throw remapError(e);
         }
+        mergeBadLines();
         if (got) {
           location_ = mapLine(reader_->line());
           if (opts_.rate_hz) s.t = static_cast<double>(samples_) / *opts_.rate_hz;
@@ -473,6 +622,9 @@ class StdinCsvSource final : public SampleSource {
   std::size_t location() const override { return location_; }
   bool hasMag() const override { return has_mag_ && !no_mag_; }
   bool live() const override { return true; }
+  std::size_t badLineCount() const override { return bad_count_; }
+  std::vector<BadLine> badLines() const override { return bad_lines_; }
+  std::vector<InputWarning> headerWarnings() const { return header_warnings_; }
 
  private:
   static constexpr std::size_t kMaxPending = 16 * 1024 * 1024;
@@ -526,12 +678,31 @@ class StdinCsvSource final : public SampleSource {
       break;
     }
     if (header_line_ == 0) header_line_ = base_line_ + 1;
+    if (opts_.no_header && !header_.empty()) {
+      // Headerless: the line found is data; the batches get a header naming the fields 1..N.
+      char d = opts_.delimiter;
+      if (d == '\0') {
+        const auto nc = std::count(header_.begin(), header_.end(), ',');
+        const auto ns = std::count(header_.begin(), header_.end(), ';');
+        const auto nt = std::count(header_.begin(), header_.end(), '\t');
+        d = ns > nc && ns >= nt ? ';' : (nt > nc && nt > ns ? '\t' : ',');
+      }
+      const auto n = static_cast<std::size_t>(std::count(header_.begin(), header_.end(), d)) + 1;
+      pending_.insert(0, header_ + "\n");
+      --base_line_;
+      header_.clear();
+      for (std::size_t i = 1; i <= n; ++i)
+        header_ += (i > 1 ? std::string(1, d) : std::string()) + std::to_string(i);
+      batch_opts_.delimiter = d;
+      batch_opts_.no_header = false;
+    }
     // Validate the header (throws the reader's DataError for a bad or missing header).
     std::istringstream in(header_.empty() ? std::string() : header_ + "\n");
     try {
       CsvImuReader r(in, name_, batch_opts_);
       has_mag_ = r.hasMag();
       batch_opts_.delimiter = r.delimiter();
+      header_warnings_ = r.headerWarnings();
     } catch (const DataError& e) {
       throw remapError(e);
     }
@@ -560,7 +731,22 @@ class StdinCsvSource final : public SampleSource {
     }
   }
 
+  /// Collect the lines the current batch reader skipped, with their line numbers in the whole input.
+  void mergeBadLines() {
+    const std::size_t n = reader_->badLineCount();
+    if (n == merged_) return;
+    const auto& bl = reader_->badLines();
+    for (std::size_t i = merged_; i < n; ++i) {
+      if (i < bl.size() && bad_lines_.size() < CsvImuReader::kMaxListedBadLines)
+        bad_lines_.push_back({mapLine(bl[i].line), bl[i].reason});
+    }
+    bad_count_ += n - merged_;
+    merged_ = n;
+  }
+
   void startBatch(std::string lines) {
+    merged_ = 0;
+    if (samples_ > 0) batch_opts_.max_leading_bad_lines = 0;  // good lines were seen: noise, not format
     batch_lines_ = static_cast<std::size_t>(std::count(lines.begin(), lines.end(), '\n'));
     if (lines.empty() || lines.back() != '\n') ++batch_lines_;
     std::string text;
@@ -588,6 +774,9 @@ class StdinCsvSource final : public SampleSource {
   std::uint64_t samples_ = 0;
   std::unique_ptr<std::istringstream> stream_;
   std::unique_ptr<CsvImuReader> reader_;
+  std::vector<InputWarning> header_warnings_;
+  std::vector<BadLine> bad_lines_;
+  std::size_t bad_count_ = 0, merged_ = 0;
 };
 
 bool hdf5Extension(const std::string& path) {
@@ -606,14 +795,20 @@ bool hasHdf5Signature(const std::string& path) {
 }
 
 std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOptions& o) {
-  const CsvReadOptions csv = toCsvOptions(o);
+  CsvReadOptions csv = toCsvOptions(o);
+  if (o.on_bad_line.empty() && path == "-") csv.on_bad_line = BadLinePolicy::Skip;
   const Remap remap = o.remap.empty() ? Remap{} : parseRemap(o.remap);
+  std::vector<InputWarning> header_findings;
   if (remap.determinant() < 0)
-    warn(fmt::format("--remap {} is a reflection (determinant -1): the remapped axes are left-handed",
-                     o.remap));
+    header_findings.push_back(
+        {"reflection", fmt::format("--remap {} is a reflection (determinant -1): the remapped axes are "
+                                   "left-handed, which no mounting gives; flip the sign of one axis",
+                                   o.remap)});
   std::unique_ptr<SampleSource> src;
   if (path == "-") {
-    src = std::make_unique<StdinCsvSource>(csv);
+    auto s = std::make_unique<StdinCsvSource>(csv);
+    for (auto& w : s->headerWarnings()) header_findings.push_back(std::move(w));
+    src = std::move(s);
   } else {
     std::error_code ec;
     const auto st = fs::status(path, ec);
@@ -624,11 +819,20 @@ std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOpt
         warn("--rate / --columns / unit options do not apply to HDF5 input (BROAD layout, SI units)");
       src = std::make_unique<Hdf5Source>(path);
     } else {
-      src = std::make_unique<CsvFileSource>(path, csv);
+      auto s = std::make_unique<CsvFileSource>(path, csv);
+      for (auto& w : s->headerWarnings()) header_findings.push_back(std::move(w));
+      src = std::move(s);
     }
   }
   src->remap_ = remap;
   src->no_mag_ = o.no_mag;
+  src->strict_ = o.strict;
+  if (o.no_mag)  // the user chose 6D: unmapped magnetometer-like columns are expected
+    std::erase_if(header_findings, [](const InputWarning& w) { return w.check == "mag-columns"; });
+  src->report(header_findings);
+  // HDF5 input is SI by definition: check it against the default units
+  const bool hdf5 = dynamic_cast<Hdf5Source*>(src.get()) != nullptr;
+  src->plausibility_ = std::make_unique<InputPlausibility>(hdf5 ? CsvReadOptions{} : csv);
   return src;
 }
 

@@ -94,9 +94,12 @@ FilterConfig resolveFilter(const FilterOptions& o);
 FilterKind parseFilterKind(std::string_view s);
 using orient::filterName;
 
-/// The output columns of `orient run`, in order (t, qw..qz, roll_deg.., wx.., lax.., fx.., bgx..,
-/// bax.., bmx.., flags).
-const std::vector<std::string>& estimateColumns();
+/// The output columns of `orient run`, in order: t, qw..qz, roll_deg..yaw_deg, rate_x_rad_s..,
+/// lin_acc_x_m_s2.., field_x_uT.., bias_gyr_x_rad_s.., bias_acc_x_m_s2.., bias_mag_x_uT.., flags; each
+/// name ends with its unit. legacy: the former short names (wx.., lax.., fx.., bgx.., bax.., bmx..).
+const std::vector<std::string>& estimateColumns(bool legacy = false);
+/// Text for `run --help`: every output column with its unit, and the flag bits.
+std::string estimateColumnsHelp();
 inline constexpr std::size_t kNumEstimateColumns = 27;
 
 /// One of the three filters behind a common per-sample interface producing output rows.
@@ -109,6 +112,9 @@ class Estimator {
   std::uint32_t skip(bool has_mag);
   /// Fill row[1..26] (everything but t) with the current estimate and `flags`.
   void fillRow(std::span<double, kNumEstimateColumns> row, std::uint32_t flags) const;
+  /// Summary lines (each "  ...\n"): the final orientation (quaternion, Euler angles in degrees, frame)
+  /// and the final bias estimates with their units.
+  [[nodiscard]] std::string finalStateSummary() const;
   [[nodiscard]] FilterKind kind() const noexcept { return cfg_.kind; }
 
  private:
@@ -129,8 +135,12 @@ struct InputOptions {
   std::string delimiter = "auto";
   std::string remap;
   bool no_mag = false;
+  bool no_header = false;   ///< --no-header: positional columns (positionalColumnMap)
+  std::string on_bad_line;  ///< "skip" | "fail" | "" (= fail for a file, skip for stdin)
+  bool strict = false;      ///< --strict: a plausibility warning is an error (exit 3)
 };
-/// Adds --columns, --gyr-unit, --acc-unit, --mag-unit, --time-unit, --rate, --delimiter, --remap, --no-mag.
+/// Adds --columns, --gyr-unit, --acc-unit, --mag-unit, --time-unit, --rate, --delimiter, --remap, --no-mag,
+/// --no-header, --on-bad-line, --strict.
 void addInputOptions(CLI::App& app, InputOptions& o);
 /// Convert to the reader's options (throws UsageError).
 CsvReadOptions toCsvOptions(const InputOptions& o);
@@ -157,12 +167,26 @@ class SampleSource {
   [[nodiscard]] std::string where() const;
   /// A DataError at the last sample (exit 3).
   [[nodiscard]] DataError errorHere(const std::string& message) const;
+  /// Malformed data lines skipped (--on-bad-line skip), and the first CsvImuReader::kMaxListedBadLines.
+  [[nodiscard]] virtual std::size_t badLineCount() const { return 0; }
+  [[nodiscard]] virtual std::vector<BadLine> badLines() const { return {}; }
+  /// "" when no line was skipped, else "N (line L: reason; ...; and K more)", at most `max_listed` listed.
+  [[nodiscard]] std::string badLineSummary(std::size_t max_listed = 10) const;
+  /// By default the skipped lines are reported in a warning at the end of the input; a command that
+  /// prints badLineSummary() in its own summary turns that off.
+  void setReportBadLinesAtEnd(bool on) { report_bad_lines_at_end_ = on; }
 
  protected:
   virtual bool nextRaw(ImuSample& s) = 0;
+  /// Print the plausibility findings as warnings, or throw the first as a DataError with --strict.
+  void report(const std::vector<InputWarning>& findings) const;
   std::string name_;
   Remap remap_;
   bool no_mag_ = false;
+  bool strict_ = false;
+  bool report_bad_lines_at_end_ = true;
+  bool ended_ = false;
+  std::unique_ptr<InputPlausibility> plausibility_;  ///< null once its findings are reported
 
   friend std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOptions& o);
 };

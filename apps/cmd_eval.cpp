@@ -3,6 +3,7 @@
 //   orient eval --dataset DIR [--filter ...] [--params/--set ...] [--json OUT] [--csv OUT] [--series DIR]
 #include <fmt/core.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -25,11 +26,41 @@ struct EvalCliOptions {
   unsigned threads = 0;
   bool no_mag = false;
   bool quiet = false;
+  /// Options that only apply with --dataset (they choose and run a filter), to refuse them otherwise.
+  std::vector<CLI::Option*> dataset_only;
 };
+
+/// The table goes to stdout unless -q, or stdout carries the JSON / CSV.
+bool showTable(const EvalCliOptions& o) {
+  return !o.quiet && o.json != "-" && o.csv != "-" && o.series != "-";
+}
+
+void checkStdoutUse(const EvalCliOptions& o) {
+  const int n = (o.json == "-" ? 1 : 0) + (o.csv == "-" ? 1 : 0) + (o.series == "-" ? 1 : 0);
+  if (n > 1) throw UsageError("only one of --json, --csv, --series can be '-' (standard output)");
+}
+
+std::string jsonNumber(double x) { return std::isfinite(x) ? fmt::format("{}", x) : std::string("null"); }
+
+std::string jsonString(const std::string& s) {
+  std::string r = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') {
+      r += '\\';
+      r += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      r += fmt::format("\\u{:04x}", static_cast<unsigned>(static_cast<unsigned char>(c)));
+    } else {
+      r += c;
+    }
+  }
+  return r + "\"";
+}
 
 void writeTextFile(const std::string& path, const std::string& text) {
   if (path == "-") {
     std::cout << text;
+    std::cout.flush();
     return;
   }
   std::ofstream f(path);
@@ -50,35 +81,53 @@ orient::FilterConfig toLibConfig(const FilterConfig& c, bool no_mag) {
 
 void evalFiles(const EvalCliOptions& o) {
   if (o.estimate.empty() || o.reference.empty()) {
-    throw UsageError("eval: give ESTIMATE.csv REFERENCE, or --dataset DIR");
+    throw UsageError("give ESTIMATE.csv REFERENCE, or --dataset DIR");
   }
+  for (const CLI::Option* opt : o.dataset_only) {
+    if (opt->count() > 0)
+      throw UsageError(fmt::format(
+          "{} applies with --dataset only (it chooses how the filter runs; ESTIMATE.csv is already "
+          "an estimate)",
+          opt->get_name()));
+  }
+  checkStdoutUse(o);
   const OrientationSeries est = readOrientationCsv(o.estimate);
   const OrientationSeries ref = readReference(o.reference);
   std::vector<std::uint8_t> mask;
   const ErrorSeries e = compareSeries(est, ref, &mask);
   const Rmse r = rmse(e, std::span<const std::uint8_t>(mask));
-  fmt::print("{:<12} {:>9} {:>9} {:>9} {:>8}\n", "", "total", "heading", "incl.", "n");
-  fmt::print("{:<12} {:9.3f} {:9.3f} {:9.3f} {:8}\n", "RMSE [deg]", r.total_deg, r.heading_deg,
-             r.inclination_deg, r.n);
+  if (showTable(o)) {
+    fmt::print("{:<12} {:>9} {:>9} {:>9} {:>8}\n", "", "total", "heading", "incl.", "n");
+    fmt::print("{:<12} {:9.3f} {:9.3f} {:9.3f} {:8}\n", "RMSE [deg]", r.total_deg, r.heading_deg,
+               r.inclination_deg, r.n);
+    std::cout.flush();
+  }
   if (!o.json.empty()) {
-    writeTextFile(
-        o.json,
-        fmt::format("{{\"total_deg\": {}, \"heading_deg\": {}, \"inclination_deg\": {}, \"n\": {}}}\n",
-                    r.total_deg, r.heading_deg, r.inclination_deg, r.n));
+    writeTextFile(o.json,
+                  fmt::format("{{\"estimate\": {}, \"reference\": {}, \"total_deg\": {}, "
+                              "\"heading_deg\": {}, \"inclination_deg\": {}, \"n\": {}}}\n",
+                              jsonString(o.estimate), jsonString(o.reference), jsonNumber(r.total_deg),
+                              jsonNumber(r.heading_deg), jsonNumber(r.inclination_deg), r.n));
+  }
+  if (!o.csv.empty()) {
+    writeTextFile(o.csv, fmt::format("kind,name,total_deg,heading_deg,inclination_deg,count\n"
+                                     "pair,{},{:.6f},{:.6f},{:.6f},{}\n",
+                                     o.estimate, r.total_deg, r.heading_deg, r.inclination_deg, r.n));
   }
   if (!o.series.empty()) {
-    std::ofstream f(o.series);
-    if (!f) throw IoError(o.series, "cannot open for writing");
-    f << "row,total_deg,heading_deg,inclination_deg,scored\n";
+    std::string text = "row,total_deg,heading_deg,inclination_deg,scored\n";
     for (std::size_t i = 0; i < e.size(); ++i) {
-      f << fmt::format("{},{:.5f},{:.5f},{:.5f},{}\n", i, e.total_deg[i], e.heading_deg[i],
-                       e.inclination_deg[i], mask[i] ? 1 : 0);
+      text += fmt::format("{},{:.5f},{:.5f},{:.5f},{}\n", i, e.total_deg[i], e.heading_deg[i],
+                          e.inclination_deg[i], mask[i] ? 1 : 0);
     }
+    writeTextFile(o.series, text);
   }
 }
 
 void evalDataset(const EvalCliOptions& o) {
-  if (!o.estimate.empty()) throw UsageError("eval: --dataset takes no positional arguments");
+  if (!o.estimate.empty()) throw UsageError("--dataset takes no positional arguments");
+  checkStdoutUse(o);
+  if (o.series == "-") throw UsageError("with --dataset, --series is a folder, not '-'");
   const FilterConfig fc = resolveFilter(o.filter);
   if (fc.q0) warn("eval: --q0 is ignored with --dataset (every trial initialises from its data)");
   const orient::FilterConfig cfg = toLibConfig(fc, o.no_mag);
@@ -87,7 +136,7 @@ void evalDataset(const EvalCliOptions& o) {
   eo.keep_series = !o.series.empty();
   const DatasetEvaluation ev = evaluateDatasetDir(o.dataset, o.trials, cfg, eo);
   if (ev.trials.empty()) throw DataError(o.dataset, "no trial file of trials.json found in this folder");
-  if (!o.quiet) {
+  if (showTable(o)) {
     std::cout << fmt::format("filter {}: {} trials ({} listed trials absent), mean RMSE in degrees\n",
                              filterName(cfg.kind), ev.trials.size(), ev.missing.size());
     std::cout << formatEvaluationTable(ev);
@@ -132,17 +181,28 @@ void registerEval(CLI::App& app) {
   sub->add_option("--dataset", o->dataset,
                   "BROAD-layout folder (trials.json + <trial>.hdf5): run the filter on every trial present");
   addFilterOptions(*sub, o->filter);
-  sub->add_option("--trials", o->trials, "Only trials whose name starts with one of these (e.g. 29 31_)");
-  sub->add_option("--threads", o->threads, "Worker threads over trials (0 = all cores)")->default_val(0);
-  sub->add_flag("--no-mag", o->no_mag, "6D: run the filters without the magnetometer");
-  sub->add_option("--json", o->json, "Write the scores as JSON to this file ('-' = stdout)");
+  for (const char* name : {"--filter", "--params", "--set", "--frame", "--q0"})
+    o->dataset_only.push_back(sub->get_option(name));
+  o->dataset_only.push_back(sub->add_option("--trials", o->trials,
+                                            "Only trials whose name starts with one of these (e.g. 29 31_)"));
+  o->dataset_only.push_back(
+      sub->add_option("--threads", o->threads, "Worker threads over trials (0 = all cores)")->default_val(0));
+  o->dataset_only.push_back(
+      sub->add_flag("--no-mag", o->no_mag, "6D: run the filters without the magnetometer"));
+  for (CLI::Option* opt : o->dataset_only) opt->group("With --dataset only");
+  sub->add_option("--json", o->json,
+                  "Write the scores as JSON to this file ('-' = stdout, then the only output there). Pair: "
+                  "{estimate, reference, total_deg, heading_deg, inclination_deg, n}; dataset: {filter, "
+                  "trials, groups, missing}");
   sub->add_option("--csv", o->csv,
-                  "Write the scores as CSV (kind,name,total_deg,...) to this file ('-' = stdout)");
+                  "Write the scores as CSV kind,name,total_deg,heading_deg,inclination_deg,count (kind pair, "
+                  "or group / trial with --dataset) to this file ('-' = stdout, then the only output there)");
   sub->add_option(
       "--series", o->series,
       "Error series: with --dataset a folder receiving <trial>_errors.csv (t,total_deg,heading_deg,"
-      "inclination_deg,movement); otherwise one CSV file");
-  sub->add_flag("-q,--quiet", o->quiet, "No table on stdout");
+      "inclination_deg,movement); for a pair one CSV file row,total_deg,heading_deg,inclination_deg,scored "
+      "('-' = stdout)");
+  sub->add_flag("-q,--quiet", o->quiet, "No table on stdout (files are still written)");
   sub->callback([o] {
     if (o->dataset.empty()) {
       evalFiles(*o);

@@ -25,6 +25,7 @@ struct RunOptions {
   bool quiet = false;
   bool no_progress = false;
   std::string calibration;  ///< --calibration CAL.json ("" = none)
+  bool legacy_columns = false;
 };
 
 /// Sample-rate and gap statistics over the accepted time stamps.
@@ -101,8 +102,9 @@ void runCommand(const RunOptions& o) {
   std::optional<Calibration> cal;
   if (!o.calibration.empty()) cal = loadCalibrationFile(o.calibration);
   auto src = openSource(o.input, o.in);
+  src->setReportBadLinesAtEnd(o.quiet);  // else listed in the summary
   OutputTarget target(o.out.path);
-  auto writer = makeWriter(o.out, target, estimateColumns(), src->live());
+  auto writer = makeWriter(o.out, target, estimateColumns(o.legacy_columns), src->live());
   Estimator est(fc);
   Progress progress(!o.no_progress && !src->live());
 
@@ -179,6 +181,9 @@ void runCommand(const RunOptions& o) {
   fmt::print(stderr, "orient run: {} -> {} ({}, {})\n", src->name(), target.name(), filterName(fc.kind),
              src->hasMag() ? "9D" : "6D");
   fmt::print(stderr, "  samples read: {}, rows written: {}\n", n, written);
+  if (src->badLineCount() > 0)
+    fmt::print(stderr, "  malformed lines skipped (--on-bad-line skip; no output row): {}\n",
+               src->badLineSummary());
   if (rejected_rows == 0 && rejected == 0) {
     fmt::print(stderr, "  rejected: 0\n");
   } else {
@@ -219,12 +224,12 @@ void runCommand(const RunOptions& o) {
     }
   }
   if (fc.kind == FilterKind::Ekf21) {
-    fmt::print(
-        stderr,
-        "  flags: initialising {}, still {}, mag disturbed {}, acc disturbed {}, gap {}, reinitialised {}, "
-        "acc skipped {}\n",
-        flag_counts[0], flag_counts[1], flag_counts[2], flag_counts[3], flag_counts[7], flag_counts[5],
-        flag_counts[9]);
+    fmt::print(stderr,
+               "  flags: initialising {}, still {}, mag disturbed {} (magnetometer update skipped: field "
+               "norm or dip "
+               "off the reference), acc disturbed {}, gap {}, reinitialised {}, acc skipped {}\n",
+               flag_counts[0], flag_counts[1], flag_counts[2], flag_counts[3], flag_counts[7], flag_counts[5],
+               flag_counts[9]);
   }
   const double mb = static_cast<double>(src->sizeBytes()) / 1e6;
   if (mb > 0) {
@@ -233,6 +238,7 @@ void runCommand(const RunOptions& o) {
   } else {
     fmt::print(stderr, "  run time: {:.3g} s ({:.3g} samples/s)\n", secs, static_cast<double>(n) / secs);
   }
+  if (n > 0) fmt::print(stderr, "{}", est.finalStateSummary());
 }
 
 }  // namespace
@@ -260,6 +266,10 @@ void registerRun(CLI::App& app) {
   sub->add_option("--calibration", o->calibration,
                   "Calibration JSON (orient calibrate): acc and mag are corrected before the filter "
                   "(after --remap; see docs/calibration.md)");
+  sub->add_flag("--legacy-columns", o->legacy_columns,
+                "Write the former output column names (wx.., lax.., fx.., bgx.., bax.., bmx..)")
+      ->group("Output");
+  sub->footer(estimateColumnsHelp());
   sub->callback([o] { runCommand(*o); });
 }
 

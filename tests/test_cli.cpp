@@ -104,8 +104,10 @@ std::vector<std::vector<double>> table(const std::string& csv) {
 }
 
 const std::string kColumns =
-    "t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg,wx,wy,wz,lax,lay,laz,fx,fy,fz,bgx,bgy,bgz,bax,bay,baz,bmx,bmy,"
-    "bmz,flags";
+    "t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg,rate_x_rad_s,rate_y_rad_s,rate_z_rad_s,lin_acc_x_m_s2,"
+    "lin_acc_y_m_s2,lin_acc_z_m_s2,field_x_uT,field_y_uT,field_z_uT,bias_gyr_x_rad_s,bias_gyr_y_rad_s,"
+    "bias_gyr_z_rad_s,bias_acc_x_m_s2,bias_acc_y_m_s2,bias_acc_z_m_s2,bias_mag_x_uT,bias_mag_y_uT,"
+    "bias_mag_z_uT,flags";
 
 /// A simulated 9D recording (10 s at 100 Hz), made once.
 const fs::path& sim9() {
@@ -202,12 +204,18 @@ TEST(CliBadInput, Hdf5FileThatCrashesLibhdf5) {
 }
 
 TEST(CliBadInput, SameErrorsOnStdin) {
-  Result r = run("run -", "cat " + kFix + "not_number.csv | ");
+  // stdin skips malformed lines by default (--on-bad-line skip); with fail, the file's errors
+  Result r = run("run --on-bad-line fail -", "cat " + kFix + "not_number.csv | ");
   EXPECT_EQ(r.rc, 3);
   expectContains(r.err, "<stdin>:3: column 6 (ay): expected a number");
-  r = run("run -", "cat " + kFix + "truncated.csv | ");
+  r = run("run --on-bad-line fail -", "cat " + kFix + "truncated.csv | ");
   EXPECT_EQ(r.rc, 3);
   expectContains(r.err, "<stdin>:4: column 8 (mx): truncated last line");
+  r = run("run -", "cat " + kFix + "truncated.csv | ");
+  EXPECT_EQ(r.rc, 0);
+  expectContains(r.err,
+                 "malformed lines skipped (--on-bad-line skip; no output row): 1 (line 4: column 8 (mx): "
+                 "truncated last line");
   r = run("run -", "cat " + kFix + "empty.csv | ");
   EXPECT_EQ(r.rc, 3);
   expectContains(r.err, "empty");
@@ -335,7 +343,7 @@ TEST(CliRun, JsonLines) {
   ASSERT_EQ(ls.size(), 1000u);
   const auto j = nlohmann::json::parse(ls[500]);
   EXPECT_EQ(j.size(), 27u);
-  EXPECT_TRUE(j["fx"].is_null());  // 6D: no field estimate → NaN → null
+  EXPECT_TRUE(j["field_x_uT"].is_null());  // 6D: no field estimate → NaN → null
   EXPECT_TRUE(j["qw"].is_number());
   EXPECT_NE(j["flags"].get<unsigned>() & 256u, 0u);  // kFlagNoMag
   EXPECT_NEAR(j["t"].get<double>(), 5.0, 1e-12);

@@ -100,22 +100,23 @@ struct ImuSample {
   bool has_mag = false;                          ///< true when the source has magnetometer data
 };
 
-/// Angular-rate unit found in a file.
-enum class GyrUnit { RadPerSec, DegPerSec };
-/// Specific-force unit found in a file; G means standard gravity, 1 g = 9.80665 m/s².
-enum class AccUnit { MetrePerSec2, G };
+/// Angular-rate unit found in a file (MilliDegPerSec: millidegrees per second, "mdps").
+enum class GyrUnit { RadPerSec, DegPerSec, MilliDegPerSec };
+/// Specific-force unit found in a file; G means standard gravity, 1 g = 9.80665 m/s²; MilliG 1e-3 g.
+enum class AccUnit { MetrePerSec2, G, MilliG };
 /// Magnetic-field unit found in a file: 1 gauss = 100 µT, 1 mG = 0.1 µT, 1 nT = 0.001 µT.
 enum class MagUnit { MicroTesla, NanoTesla, Gauss, MilliGauss };
 /// Time-stamp unit found in a file.
 enum class TimeUnit { Sec, MilliSec, MicroSec, NanoSec };
 
-/// Parse "rad/s" | "deg/s" (also "dps"). Throws UsageError listing the accepted names.
+/// Parse "rad/s" | "deg/s" (also "dps") | "mdps" (also "mdeg/s"). Throws UsageError listing the
+/// accepted names.
 [[nodiscard]] GyrUnit parseGyrUnit(std::string_view s);
-/// Parse "m/s2" (also "m/s^2", "mps2") | "g". Throws UsageError.
+/// Parse "m/s2" (also "m/s^2", "m/s²", "mps2") | "g" | "mg" (milli-g). Throws UsageError.
 [[nodiscard]] AccUnit parseAccUnit(std::string_view s);
-/// Parse "uT" (also "µT") | "nT" | "gauss" | "mG". Throws UsageError.
+/// Parse "uT" (also "µT") | "nT" | "gauss" (also "G", "Gs") | "mG" (also "mgauss"). Throws UsageError.
 [[nodiscard]] MagUnit parseMagUnit(std::string_view s);
-/// Parse "s" | "ms" | "us" | "ns". Throws UsageError.
+/// Parse "s" | "ms" | "us" (also "µs") | "ns". Throws UsageError.
 [[nodiscard]] TimeUnit parseTimeUnit(std::string_view s);
 
 /// Factor converting a value in the given unit to rad/s.
@@ -149,6 +150,9 @@ struct ColumnMap {
 /// header name or a key given twice.
 [[nodiscard]] ColumnMap parseColumnMap(std::string_view spec, const ColumnMap& base = {});
 
+/// What CsvImuReader does with a malformed data line (CsvReadOptions::on_bad_line).
+enum class BadLinePolicy { Fail, Skip };
+
 /// Options of CsvImuReader.
 struct CsvReadOptions {
   ColumnMap columns;                         ///< header names of the logical columns
@@ -166,6 +170,58 @@ struct CsvReadOptions {
   bool case_insensitive_fallback = true;
   /// Require the three magnetometer columns (otherwise they are optional: absent -> 6D data).
   bool require_mag = false;
+  /// The input has no header line: the first line that is not blank or a comment is data, and the
+  /// columns are named by their 1-based position "1", "2", ... (so `columns` maps by number).
+  /// positionalColumnMap() gives the default positional order.
+  bool no_header = false;
+  /// A malformed data line (wrong field count, a field that is not a number, non-text bytes, a
+  /// truncated last line): Fail throws DataError; Skip leaves it out, counts it and keeps its line
+  /// number and reason (CsvImuReader::badLines()). Header problems always throw. Skip still throws
+  /// when the first max_leading_bad_lines data lines are all malformed (a wrong format, not noise).
+  BadLinePolicy on_bad_line = BadLinePolicy::Fail;
+  /// See on_bad_line; 0 = no limit.
+  std::size_t max_leading_bad_lines = 20;
+};
+
+/// Default mapping for headerless input (CsvReadOptions::no_header): with a time column
+/// t=1, gyr_x..gyr_z=2..4, acc_x..acc_z=5..7, mag_x..mag_z=8..10; without one (with_time false,
+/// for a sampling rate) gyr=1..3, acc=4..6, mag=7..9.
+[[nodiscard]] ColumnMap positionalColumnMap(bool with_time = true);
+
+/// A data line left out under BadLinePolicy::Skip.
+struct BadLine {
+  std::size_t line = 0;  ///< 1-based line number in the input
+  std::string reason;    ///< the message the line would have failed with ("column 3 (gy): ...")
+};
+
+/// A plausibility finding about an input: the data can be read but probably not as meant (a unit
+/// or a column mapping). `check` is a short stable name ("acc-unit", "time-unit", "gyr-unit",
+/// "mag-unit", "mag-columns", "duplicate-column", "reflection"); `message` says what was seen and
+/// names the likely fix.
+struct InputWarning {
+  std::string check;
+  std::string message;
+};
+
+/// Plausibility checks over the first seconds of samples (SI, after the unit conversion of
+/// `opts`): median |acc| against gravity (→ --acc-unit), median time step against IMU rates
+/// (→ --time-unit; skipped when time comes from a rate), gyroscope magnitude while the
+/// accelerometer is still, and its maximum, against rad/s (→ --gyr-unit), median |mag| against the
+/// Earth's field (→ --mag-unit). Feed samples with add() until ready() (2000 samples, or 256
+/// samples spanning 3 s), or up to the end of the input, then call findings() once.
+class InputPlausibility {
+ public:
+  explicit InputPlausibility(const CsvReadOptions& opts);
+  void add(const ImuSample& s);
+  [[nodiscard]] bool ready() const noexcept;
+  [[nodiscard]] std::size_t size() const noexcept { return t_.size(); }
+  /// The findings (empty when everything looks plausible or too few samples were seen).
+  [[nodiscard]] std::vector<InputWarning> findings() const;
+
+ private:
+  CsvReadOptions opts_;
+  std::vector<double> t_;
+  std::vector<Vec3<double>> gyr_, acc_, mag_;
 };
 
 /// Streaming reader of IMU samples from delimited text: one sample per next() call, memory bounded
@@ -210,6 +266,18 @@ class CsvImuReader {
   [[nodiscard]] const std::vector<std::string>& header() const noexcept;
   /// Display name used in messages.
   [[nodiscard]] const std::string& name() const noexcept;
+  /// Number of data lines skipped as malformed (BadLinePolicy::Skip).
+  [[nodiscard]] std::size_t badLineCount() const noexcept;
+  /// The first kMaxListedBadLines of them, in input order.
+  [[nodiscard]] const std::vector<BadLine>& badLines() const noexcept;
+  /// Findings about the header and the column mapping (see InputWarning): header names that look
+  /// like magnetometer axes while no magnetometer column is mapped ("mag-columns"), one header
+  /// column mapped to two logical columns ("duplicate-column"), and a sensor whose three mapped
+  /// headers differ only in an axis letter (x/y/z, 1/2/3) given in an odd permutation — a
+  /// reflection ("reflection").
+  [[nodiscard]] std::vector<InputWarning> headerWarnings() const;
+
+  static constexpr std::size_t kMaxListedBadLines = 20;
 
  private:
   struct Impl;

@@ -8,15 +8,15 @@ import pytest
 import orient
 from conftest import cli_path, write_imu_csv
 
-COLUMNS = {
+COLUMNS = {  # `orient run` output: <key>_<axis>_<unit>
     "quat": ["qw", "qx", "qy", "qz"],
     "euler_deg": ["roll_deg", "pitch_deg", "yaw_deg"],
-    "rate": ["wx", "wy", "wz"],
-    "lin_acc": ["lax", "lay", "laz"],
-    "field": ["fx", "fy", "fz"],
-    "bias_gyr": ["bgx", "bgy", "bgz"],
-    "bias_acc": ["bax", "bay", "baz"],
-    "bias_mag": ["bmx", "bmy", "bmz"],
+    "rate": ["rate_x_rad_s", "rate_y_rad_s", "rate_z_rad_s"],
+    "lin_acc": ["lin_acc_x_m_s2", "lin_acc_y_m_s2", "lin_acc_z_m_s2"],
+    "field": ["field_x_uT", "field_y_uT", "field_z_uT"],
+    "bias_gyr": ["bias_gyr_x_rad_s", "bias_gyr_y_rad_s", "bias_gyr_z_rad_s"],
+    "bias_acc": ["bias_acc_x_m_s2", "bias_acc_y_m_s2", "bias_acc_z_m_s2"],
+    "bias_mag": ["bias_mag_x_uT", "bias_mag_y_uT", "bias_mag_z_uT"],
 }
 
 
