@@ -244,7 +244,7 @@ TEST(NewUserChecks, UnmappedMagnetometerColumnsAreNamed) {
   EXPECT_NE(r.err.find("'mx_uT', 'my_uT', 'mz_uT', which look like magnetometer axes"), std::string::npos)
       << r.err;
   EXPECT_NE(r.err.find("check mag-columns"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("(6D)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(", 6D)"), std::string::npos) << r.err;
   // --no-mag says 6D is meant: no warning
   const Result nm = run("run -q " + q(f) + " " + six + " --no-mag");
   EXPECT_EQ(nm.rc, 0);
@@ -473,17 +473,15 @@ TEST(NewUserEval, OptionsThatDoNotApplyAreRefused) {
 }
 
 TEST(NewUserEval, DatasetModeHonoursQuietJsonAndCsv) {
-  const fs::path broad = fs::path(kSrc).parent_path() / "shared/data/broad";
-  const fs::path shared = fs::path(ORIENT_SOURCE_DIR) / "../shared/data/broad";
-  const fs::path dir = fs::exists(shared) ? shared : broad;
-  if (!fs::exists(dir / "trials.json")) GTEST_SKIP() << "BROAD data not found at " << shared;
+  const fs::path dir = fs::path(ORIENT_SHARED_DIR) / "data/broad";
+  if (!fs::exists(dir / "trials.json")) GTEST_SKIP() << "BROAD data not found at " << dir;
   const fs::path csv = tmpDir() / "ds.csv";
-  const Result r = run("eval --dataset " + q(dir) + " --trials 01_ --json - --csv " + q(csv));
+  const Result r = run("eval --dataset " + q(dir) + " --trials 02_ --json - --csv " + q(csv));
   ASSERT_EQ(r.rc, 0) << r.err;
   const auto doc = nlohmann::json::parse(r.out);  // nothing but JSON on stdout
   EXPECT_TRUE(doc.contains("trials"));
   EXPECT_GE(lines(slurp(csv)).size(), 2u);
-  const Result qq = run("eval --dataset " + q(dir) + " --trials 01_ -q");
+  const Result qq = run("eval --dataset " + q(dir) + " --trials 02_ -q");
   EXPECT_EQ(qq.rc, 0);
   EXPECT_EQ(qq.out, "");
 }
@@ -508,7 +506,7 @@ TEST(NewUserMessages, HelpCommand) {
   const Result r = run("help run");
   EXPECT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.out.find("--on-bad-line"), std::string::npos);
-  EXPECT_NE(r.out.find("field_x_uT"), std::string::npos);
+  EXPECT_NE(r.out.find("field_{x,y,z}_uT"), std::string::npos);
   EXPECT_EQ(r.out, run("run --help").out);
   const Result top = run("help");
   EXPECT_EQ(top.rc, 0);
