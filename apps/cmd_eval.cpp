@@ -129,7 +129,6 @@ void evalDataset(const EvalCliOptions& o) {
   checkStdoutUse(o);
   if (o.series == "-") throw UsageError("with --dataset, --series is a folder, not '-'");
   const FilterConfig fc = resolveFilter(o.filter);
-  if (fc.q0) warn("eval: --q0 is ignored with --dataset (every trial initialises from its data)");
   const orient::FilterConfig cfg = toLibConfig(fc, o.no_mag);
   EvalOptions eo;
   eo.threads = o.threads;
@@ -181,7 +180,7 @@ void registerEval(CLI::App& app) {
   sub->add_option("--dataset", o->dataset,
                   "BROAD-layout folder (trials.json + <trial>.hdf5): run the filter on every trial present");
   addFilterOptions(*sub, o->filter);
-  for (const char* name : {"--filter", "--params", "--set", "--frame", "--q0"})
+  for (const char* name : {"--filter", "--params", "--set", "--frame"})
     o->dataset_only.push_back(sub->get_option(name));
   o->dataset_only.push_back(sub->add_option("--trials", o->trials,
                                             "Only trials whose name starts with one of these (e.g. 29 31_)"));
@@ -203,7 +202,12 @@ void registerEval(CLI::App& app) {
       "inclination_deg,movement); for a pair one CSV file row,total_deg,heading_deg,inclination_deg,scored "
       "('-' = stdout)");
   sub->add_flag("-q,--quiet", o->quiet, "No table on stdout (files are still written)");
+  sub->get_option("--q0")->group("");  // addFilterOptions adds it; eval has no use for it
   sub->callback([o] {
+    if (!o->filter.q0.empty())
+      throw UsageError(
+          "--q0 does not apply to eval (an estimate is scored as it is; with --dataset every "
+          "trial initialises from its data)");
     if (o->dataset.empty()) {
       evalFiles(*o);
     } else {

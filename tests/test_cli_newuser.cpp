@@ -12,11 +12,14 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <sstream>
 #include <string>
 #include <vector>
+
+#include "orient/io.hpp"
 
 namespace fs = std::filesystem;
 
@@ -57,7 +60,12 @@ std::string slurp(const fs::path& p) {
 
 void writeFile(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
 
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+std::string q(const fs::path& p) {
+  std::string r(1, '\'');
+  r += p.string();
+  r += '\'';
+  return r;
+}
 
 /// Run `orient ARGS` through the shell; `prefix` goes before it (e.g. "cat f | ").
 Result run(const std::string& args, const std::string& prefix = "") {
@@ -464,6 +472,9 @@ TEST(NewUserEval, OptionsThatDoNotApplyAreRefused) {
     EXPECT_NE(r.err.find("applies with --dataset only"), std::string::npos) << opt << ": " << r.err;
     EXPECT_NE(r.err.find("orient: hint: see 'orient eval --help'"), std::string::npos) << r.err;
   }
+  const Result q0 = run("eval " + pair + " --q0 1,0,0,0");
+  EXPECT_EQ(q0.rc, 2);
+  EXPECT_NE(q0.err.find("--q0 does not apply to eval"), std::string::npos) << q0.err;
   const Result two = run("eval " + pair + " --json - --csv -");
   EXPECT_EQ(two.rc, 2);
   EXPECT_NE(two.err.find("only one of --json, --csv, --series"), std::string::npos) << two.err;
@@ -611,6 +622,96 @@ TEST(NewUserDocs, CliDocHasASectionForEverySubcommand) {
   const std::string readme = slurp(fs::path(kSrc) / "README.md");
   EXPECT_NE(readme.find("orient eval"), std::string::npos);
   EXPECT_NE(readme.find("data/broad_excerpt_ref.csv"), std::string::npos);
+}
+
+// ---- the library side: CsvImuReader and InputPlausibility
+// ---------------------------------------------------
+
+std::vector<orient::ImuSample> readAll(const std::string& text, const orient::CsvReadOptions& o,
+                                       orient::CsvImuReader** keep = nullptr) {
+  static std::istringstream in;
+  static std::unique_ptr<orient::CsvImuReader> r;
+  in = std::istringstream(text);
+  r = std::make_unique<orient::CsvImuReader>(in, "x.csv", o);
+  std::vector<orient::ImuSample> v;
+  orient::ImuSample s;
+  while (r->next(s)) v.push_back(s);
+  if (keep != nullptr) *keep = r.get();
+  return v;
+}
+
+TEST(NewUserReader, NoHeaderReadsTheFirstLineAsData) {
+  orient::CsvReadOptions o;
+  o.no_header = true;
+  o.columns = orient::positionalColumnMap();
+  const auto v = readAll("# comment\n0,1,2,3,4,5,6\n0.01,1,2,3,4,5,6\n", o);
+  ASSERT_EQ(v.size(), 2u);
+  EXPECT_EQ(v[0].gyr_body(2), 3.0);
+  EXPECT_EQ(v[0].acc_body(0), 4.0);
+  EXPECT_FALSE(v[0].has_mag);
+  EXPECT_EQ(v[1].t, 0.01);
+  o.rate_hz = 100;
+  o.columns = orient::positionalColumnMap(false);
+  const auto w = readAll("1;2;3;4;5;6;7;8;9\n", o);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_TRUE(w[0].has_mag);
+  EXPECT_EQ(w[0].mag_body(2), 9.0);
+}
+
+TEST(NewUserReader, SkipPolicyKeepsLineNumbersAndReasons) {
+  orient::CsvReadOptions o;
+  o.on_bad_line = orient::BadLinePolicy::Skip;
+  orient::CsvImuReader* r = nullptr;
+  const auto v = readAll(
+      "t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\nnoise\n0.01,0,0,x,0,0,9.8\n0.02,0,0,0,0,0,9.8\n0.03,0", o, &r);
+  EXPECT_EQ(v.size(), 2u);
+  ASSERT_EQ(r->badLineCount(), 3u);
+  EXPECT_EQ(r->badLines()[0].line, 3u);
+  EXPECT_EQ(r->badLines()[1].line, 4u);
+  EXPECT_EQ(r->badLines()[1].reason, "column 4 (gz): expected a number, found \"x\"");
+  EXPECT_EQ(r->badLines()[2].line, 6u);
+  o.on_bad_line = orient::BadLinePolicy::Fail;
+  EXPECT_THROW(readAll("t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\nnoise\n", o), orient::DataError);
+}
+
+TEST(NewUserReader, UnitFactors) {
+  EXPECT_EQ(orient::toSiFactor(orient::parseAccUnit("mg")), 9.80665e-3);
+  EXPECT_EQ(orient::toSiFactor(orient::parseAccUnit("m/s^2")), 1.0);
+  EXPECT_DOUBLE_EQ(orient::toSiFactor(orient::parseGyrUnit("mdps")), std::numbers::pi / 180e3);
+  EXPECT_EQ(orient::parseGyrUnit("dps"), orient::GyrUnit::DegPerSec);
+  EXPECT_EQ(orient::toSiFactor(orient::parseMagUnit("G")), 100.0);
+  EXPECT_EQ(orient::toSiFactor(orient::parseMagUnit("mG")), 0.1);
+  EXPECT_THROW((void)orient::parseMagUnit("T"), orient::UsageError);
+}
+
+TEST(NewUserReader, PlausibilityFindsNothingOnPlausibleData) {
+  orient::CsvReadOptions o;
+  orient::InputPlausibility p(o);
+  for (int i = 0; i < 2000 && !p.ready(); ++i) {
+    orient::ImuSample s;
+    s.t = i * 0.01;
+    s.gyr_body = orient::Vec3<double>(0.01, -0.005, 0.002 * std::sin(i));
+    s.acc_body = orient::Vec3<double>(0.05 * std::sin(0.3 * i), 0.02, 9.81);
+    s.mag_body = orient::Vec3<double>(20, 0, -40);
+    s.has_mag = true;
+    p.add(s);
+  }
+  EXPECT_TRUE(p.ready());
+  EXPECT_TRUE(p.findings().empty());
+  // the same in nT, mislabelled µT
+  orient::InputPlausibility m(o);
+  for (int i = 0; i < 300; ++i) {
+    orient::ImuSample s;
+    s.t = i * 0.01;
+    s.acc_body = orient::Vec3<double>(0, 0, 9.81);
+    s.mag_body = orient::Vec3<double>(20000, 0, -40000);
+    s.has_mag = true;
+    m.add(s);
+  }
+  const auto f = m.findings();
+  ASSERT_EQ(f.size(), 1u);
+  EXPECT_EQ(f[0].check, "mag-unit");
+  EXPECT_NE(f[0].message.find("--mag-unit nT?"), std::string::npos) << f[0].message;
 }
 
 }  // namespace
