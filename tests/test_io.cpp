@@ -102,7 +102,8 @@ TEST(IoUnits, ParseNames) {
     EXPECT_EQ(e.exit_code(), 2);
   }
   EXPECT_THROW((void)parseGyrUnit("rpm"), UsageError);
-  EXPECT_THROW((void)parseAccUnit("mg"), UsageError);
+  EXPECT_EQ(parseAccUnit("mg"), AccUnit::MilliG);  // milli-g, as loggers write it
+  EXPECT_THROW((void)parseAccUnit("km/h"), UsageError);
   EXPECT_THROW((void)parseTimeUnit("min"), UsageError);
 }
 

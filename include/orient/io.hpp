@@ -233,8 +233,8 @@ class InputPlausibility {
 /// ignored. Magnetometer columns are optional unless require_mag (all three or none). Blank and
 /// comment lines are skipped everywhere; "\r\n" line endings are accepted; a UTF-8 BOM is skipped.
 /// Values are parsed with std::from_chars; "nan", "inf", "-inf" are accepted and passed through.
-/// Any problem throws DataError (exit 3) with display name, 1-based line and column; I/O failures
-/// throw IoError (exit 4).
+/// Any problem throws DataError (exit 3) with display name, 1-based line and column (a malformed
+/// data line under BadLinePolicy::Skip is counted instead); I/O failures throw IoError (exit 4).
 class CsvImuReader {
  public:
   /// Read from an existing stream (not owned; must outlive the reader). Reads the header now.
