@@ -2,6 +2,7 @@
 #include "cli_common.hpp"
 
 #include <fmt/core.h>
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -443,11 +444,17 @@ class Hdf5Source final : public SampleSource {
 /// the longest line.
 class StdinCsvSource final : public SampleSource {
  public:
-  explicit StdinCsvSource(const CsvReadOptions& opts) : opts_(opts) {
-    name_ = "<stdin>";
+  explicit StdinCsvSource(const CsvReadOptions& opts, int fd = STDIN_FILENO, std::string name = "<stdin>")
+      : opts_(opts), fd_(fd) {
+    name_ = std::move(name);
     batch_opts_ = opts_;
     readHeader();
   }
+  ~StdinCsvSource() override {
+    if (fd_ != STDIN_FILENO) ::close(fd_);
+  }
+  StdinCsvSource(const StdinCsvSource&) = delete;
+  StdinCsvSource& operator=(const StdinCsvSource&) = delete;
   bool nextRaw(ImuSample& s) override {
     for (;;) {
       if (reader_) {
@@ -482,7 +489,9 @@ class StdinCsvSource final : public SampleSource {
     if (eof_) return false;
     char buf[65536];
     for (;;) {
-      const ssize_t n = ::read(STDIN_FILENO, buf, sizeof buf);
+      if (liveInputSignal() != 0) eof_ = true;
+      if (eof_) return false;
+      const ssize_t n = ::read(fd_, buf, sizeof buf);
       if (n < 0 && errno == EINTR) continue;
       if (n < 0) throw IoError(name_, fmt::format("read error: {}", std::strerror(errno)));
       if (n == 0) {
@@ -582,6 +591,7 @@ class StdinCsvSource final : public SampleSource {
   }
 
   CsvReadOptions opts_, batch_opts_;
+  int fd_ = STDIN_FILENO;
   std::string pending_, header_;
   bool eof_ = false, has_mag_ = false;
   std::size_t base_line_ = 0, header_line_ = 0, batch_lines_ = 0, location_ = 0;
@@ -619,7 +629,12 @@ std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOpt
     const auto st = fs::status(path, ec);
     if (!fs::exists(st)) throw IoError(path, "no such file");
     if (fs::is_directory(st)) throw IoError(path, "is a directory, expected a file");
-    if (hdf5Extension(path) || hasHdf5Signature(path)) {
+    if (!fs::is_regular_file(st)) {  // FIFO, <(...), a device: read once, as a live stream
+      if (hdf5Extension(path)) throw IoError(path, "HDF5 input must be a regular file (not a pipe)");
+      const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+      if (fd < 0) throw IoError(path, fmt::format("cannot open: {}", std::strerror(errno)));
+      src = std::make_unique<StdinCsvSource>(csv, fd, path);
+    } else if (hdf5Extension(path) || hasHdf5Signature(path)) {
       if (o.rate_hz > 0 || !o.columns.empty())
         warn("--rate / --columns / unit options do not apply to HDF5 input (BROAD layout, SI units)");
       src = std::make_unique<Hdf5Source>(path);
@@ -638,9 +653,11 @@ std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOpt
 void addOutputOptions(CLI::App& app, OutputOptions& o) {
   app.add_option("-o,--output", o.path, "Output file (default: standard output; '-' = standard output)")
       ->group("Output");
-  app.add_option("--format", o.format, "Output format: csv or jsonl (one JSON object per line; NaN as null)")
+  app.add_option("--format", o.format,
+                 "Output format: csv, jsonl (one JSON object per line; NaN as null) or hdf5 (one dataset per "
+                 "quantity; the default for -o NAME.h5/.hdf5)")
       ->default_str("csv")
-      ->check(CLI::IsMember({"csv", "jsonl"}, CLI::ignore_case))
+      ->check(CLI::IsMember({"csv", "jsonl", "hdf5"}, CLI::ignore_case))
       ->group("Output");
   app.add_option("--every", o.every, "Write every N-th row only (rows 1, N+1, 2N+1, ...)")
       ->default_str("1")
@@ -685,7 +702,22 @@ void unregisterTemp(const std::string& path) {
 }
 }  // namespace
 
-OutputTarget::OutputTarget(const std::string& path) : path_(path) {
+namespace {
+volatile std::sig_atomic_t g_live_signal = 0;
+extern "C" void onLiveSignal(int sig) { g_live_signal = sig; }
+}  // namespace
+
+void stopLiveInputOnSignal() {
+  struct sigaction sa {};
+  sa.sa_handler = onLiveSignal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;  // no SA_RESTART: a blocked read(2) returns EINTR
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(sig, &sa, nullptr);
+}
+
+int liveInputSignal() { return g_live_signal; }
+
+OutputTarget::OutputTarget(const std::string& path, bool direct) : path_(path) {
   if (path.empty() || path == "-") {
     to_stdout_ = true;
     name_ = "<stdout>";
@@ -698,10 +730,16 @@ OutputTarget::OutputTarget(const std::string& path) : path_(path) {
   const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
   if (!fs::is_directory(dir, ec))
     throw IoError(path, fmt::format("directory '{}' does not exist", dir.string()));
-  tmp_ = (dir / fmt::format(".{}.tmp-{}", p.filename().string(), ::getpid())).string();
+  tmp_ = direct ? path : (dir / fmt::format(".{}.tmp-{}", p.filename().string(), ::getpid())).string();
   constexpr std::size_t kBuf = 1 << 20;
   buf_ = std::make_unique<char[]>(kBuf);
   file_.rdbuf()->pubsetbuf(buf_.get(), kBuf);
+  if (direct) {
+    direct_ = true;
+    file_.open(tmp_, std::ios::binary | std::ios::trunc);
+    if (!file_) throw IoError(path, fmt::format("cannot open for writing: {}", std::strerror(errno)));
+    return;
+  }
   registerTemp(tmp_);
   file_.open(tmp_, std::ios::binary | std::ios::trunc);
   if (!file_) {
@@ -711,6 +749,7 @@ OutputTarget::OutputTarget(const std::string& path) : path_(path) {
 }
 
 OutputTarget::~OutputTarget() {
+  if (direct_) return;  // what was written stays
   if (!to_stdout_ && !committed_) {
     file_.close();
     std::error_code ec;
@@ -732,6 +771,8 @@ void OutputTarget::commit() {
   if (!file_) throw IoError(path_, "write failed (disk full?)");
   file_.close();
   if (file_.fail()) throw IoError(path_, "close failed");
+  committed_ = direct_;
+  if (direct_) return;
   std::error_code ec;
   fs::rename(tmp_, path_, ec);
   if (ec) throw IoError(path_, fmt::format("cannot rename the temporary output onto it: {}", ec.message()));

@@ -166,7 +166,13 @@ class SampleSource {
 
   friend std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOptions& o);
 };
-/// Open `path` ("-" = CSV on stdin; HDF5 recognised by extension .h5/.hdf5/.he5 or its signature).
+/// From now on SIGINT / SIGTERM / SIGHUP do not end the process: they set a flag that makes a live
+/// source (stdin, a FIFO) report the end of its input, so that a live run ends normally.
+void stopLiveInputOnSignal();
+/// The signal number caught since stopLiveInputOnSignal() (0 = none).
+int liveInputSignal();
+/// Open `path` ("-" = CSV on stdin; any other file that is not a regular file, e.g. a FIFO or
+/// /dev/fd/N, is read once as a live stream like stdin; HDF5 recognised by extension .h5/.hdf5/.he5 or its signature).
 std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOptions& o);
 /// True when the file starts with the HDF5 signature.
 bool hasHdf5Signature(const std::string& path);
@@ -185,7 +191,9 @@ void addOutputOptions(CLI::App& app, OutputOptions& o);
 /// standard output (no temporary).
 class OutputTarget {
  public:
-  explicit OutputTarget(const std::string& path);
+  /// @param direct write `path` itself as rows come (live input: `tail -f` sees them, and an
+  /// interrupt leaves what was written) instead of a temporary renamed by commit().
+  explicit OutputTarget(const std::string& path, bool direct = false);
   ~OutputTarget();
   OutputTarget(const OutputTarget&) = delete;
   OutputTarget& operator=(const OutputTarget&) = delete;
@@ -194,11 +202,13 @@ class OutputTarget {
   void commit();
   [[nodiscard]] const std::string& name() const { return name_; }
   [[nodiscard]] bool isStdout() const { return to_stdout_; }
+  /// The file being written (the temporary until commit(); `path` when direct; "" for stdout).
+  [[nodiscard]] const std::string& writePath() const { return tmp_; }
 
  private:
   std::string path_, tmp_, name_;
   bool to_stdout_ = false;
-  bool committed_ = false;
+  bool committed_ = false, direct_ = false;
   std::unique_ptr<char[]> buf_;
   std::ofstream file_;
 };

@@ -1,14 +1,30 @@
-// orient run — filter an IMU recording (CSV file, CSV on stdin, BROAD HDF5) and write one estimate row
-// per input row (docs/cli.md).
+// orient run — filter IMU recordings (CSV files, CSV on stdin or a FIFO, BROAD HDF5) and write one
+// estimate row per input row (docs/cli.md): CSV, JSON lines or HDF5, chosen columns and precision.
+//
+// A file input is read and filtered in the calling thread while a second thread formats and writes
+// the rows, handed over in batches (a fixed pool, so memory does not grow with the input). A live
+// input (stdin, a FIFO) is written row by row and flushed. Several inputs run as -j parallel jobs,
+// each streamed the same way, and end with one summary table.
 #include <fmt/core.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <array>
+#include <atomic>
+#include <cctype>
+#include <charconv>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <csignal>
+#include <deque>
+#include <filesystem>
 #include <limits>
+#include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
+#include <thread>
 
 #include "cli_common.hpp"
 
@@ -16,15 +32,301 @@ namespace orient::cli {
 
 namespace {
 
+namespace fs = std::filesystem;
+
+std::string lower(std::string_view s) {
+  std::string r(s);
+  for (char& c : r) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return r;
+}
+
+/// An error that ends the process with a given exit status (the first failed input's, for many).
+class ExitWith : public Error {
+ public:
+  ExitWith(int code, const std::string& what) : Error(what), code_(code) {}
+  [[nodiscard]] int exit_code() const noexcept override { return code_; }
+
+ private:
+  int code_;
+};
+
 struct RunOptions {
-  std::string input;
+  std::vector<std::string> inputs;
   InputOptions in;
   FilterOptions filter;
   OutputOptions out;
+  bool format_given = false;  ///< --format on the command line (else -o NAME.h5 selects hdf5)
   std::string on_bad_sample = "skip";
   bool quiet = false;
   bool no_progress = false;
   std::string calibration;  ///< --calibration CAL.json ("" = none)
+  std::string precision = "exact";
+  std::string output_columns = "all";
+  unsigned jobs = 1;
+};
+
+// ---- output columns ---------------------------------------------------------------------------------
+
+/// The quantities of an estimate row: a name for --output-columns and the HDF5 dataset, the columns
+/// [first, first + count) of estimateColumns() (their names come from there), and the unit.
+struct Quantity {
+  const char* name;
+  const char* alias;  ///< another accepted --output-columns name ("" = none)
+  std::size_t first, count;
+  const char* unit;
+  bool integer;
+};
+constexpr std::array<Quantity, 10> kQuantities{{
+    {"t", "time", 0, 1, "s", false},
+    {"quat", "q", 1, 4, "1", false},
+    {"euler_deg", "euler", 5, 3, "deg", false},
+    {"rate", "", 8, 3, "rad/s", false},
+    {"lin_acc", "", 11, 3, "m/s^2", false},
+    {"field", "", 14, 3, "uT", false},
+    {"bias_gyr", "", 17, 3, "rad/s", false},
+    {"bias_acc", "", 20, 3, "m/s^2", false},
+    {"bias_mag", "", 23, 3, "uT", false},
+    {"flags", "", 26, 1, "1", true},
+}};
+
+/// The columns chosen by --output-columns: indices into the full row, and the HDF5 datasets.
+struct Selection {
+  std::vector<std::size_t> index;
+  std::vector<std::string> names;
+  std::vector<Hdf5Dataset> datasets;
+  std::size_t time_at = SIZE_MAX;   ///< position of t in the selection
+  std::size_t flags_at = SIZE_MAX;  ///< position of flags in the selection
+};
+
+std::string quantityList() {
+  std::string s;
+  for (const auto& q : kQuantities) s += fmt::format("{}{}", s.empty() ? "" : ", ", q.name);
+  return s;
+}
+
+const Quantity* quantityOfColumn(std::size_t column) {
+  for (const auto& q : kQuantities)
+    if (column >= q.first && column < q.first + q.count) return &q;
+  return nullptr;
+}
+
+/// "all" or a comma list of quantity names (kQuantities) and single column names (estimateColumns()).
+Selection parseOutputColumns(const std::string& spec) {
+  const auto& cols = estimateColumns();
+  Selection sel;
+  std::vector<bool> used(cols.size(), false);
+  const auto add = [&](std::size_t column, const std::string& what) {
+    if (used[column])
+      throw UsageError(fmt::format("--output-columns: '{}' repeats column '{}'", what, cols[column]));
+    used[column] = true;
+    if (column == 0) sel.time_at = sel.index.size();
+    if (column == kNumEstimateColumns - 1) sel.flags_at = sel.index.size();
+    sel.index.push_back(column);
+    sel.names.push_back(cols[column]);
+  };
+  std::vector<std::string> items;
+  if (spec.empty() || spec == "all") {
+    for (const auto& q : kQuantities) items.emplace_back(q.name);
+  } else {
+    std::size_t a = 0;
+    while (a <= spec.size()) {
+      std::size_t b = spec.find(',', a);
+      if (b == std::string::npos) b = spec.size();
+      std::string item = spec.substr(a, b - a);
+      item.erase(0, item.find_first_not_of(" \t"));
+      item.erase(item.find_last_not_of(" \t") + 1);
+      if (item.empty()) throw UsageError(fmt::format("--output-columns '{}': an empty name", spec));
+      items.push_back(item);
+      a = b + 1;
+    }
+  }
+  for (const auto& item : items) {
+    const Quantity* q = nullptr;
+    for (const auto& k : kQuantities)
+      if (item == k.name || (*k.alias != '\0' && item == k.alias)) q = &k;
+    if (q != nullptr) {
+      Hdf5Dataset d{q->name, {}, q->unit, q->integer};
+      for (std::size_t c = q->first; c < q->first + q->count; ++c) {
+        add(c, item);
+        d.columns.push_back(cols[c]);
+      }
+      sel.datasets.push_back(std::move(d));
+      continue;
+    }
+    const auto it = std::find(cols.begin(), cols.end(), item);
+    if (it == cols.end())
+      throw UsageError(fmt::format("--output-columns: unknown name '{}' (quantities: all, {}; or single columns: "
+                                   "{})",
+                                   item, quantityList(), fmt::join(cols, ",")));
+    const auto c = static_cast<std::size_t>(it - cols.begin());
+    add(c, item);
+    const Quantity* owner = quantityOfColumn(c);
+    sel.datasets.push_back({cols[c], {cols[c]}, owner ? owner->unit : "1", owner ? owner->integer : false});
+  }
+  return sel;
+}
+
+/// "exact" (shortest form that reads back as the same double) or N significant digits (1..17).
+int parsePrecision(const std::string& s) {
+  if (s == "exact" || s == "full") return 0;
+  int n = 0;
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), n);
+  if (r.ec != std::errc() || r.ptr != s.data() + s.size() || n < 1 || n > 17)
+    throw UsageError(fmt::format("--precision '{}': expected a number of significant digits 1..17 or 'exact'", s));
+  return n;
+}
+
+// ---- sinks and the writer thread --------------------------------------------------------------------
+
+/// Where the selected values of each row go.
+class Sink {
+ public:
+  virtual ~Sink() = default;
+  virtual void write(std::span<const double> values) = 0;
+  /// Write what is left (throws on failure).
+  virtual void finish() = 0;
+};
+
+class TextSink final : public Sink {
+ public:
+  explicit TextSink(std::unique_ptr<RowWriter> w) : w_(std::move(w)) {}
+  void write(std::span<const double> values) override { w_->writeRow(values); }
+  void finish() override {}
+
+ private:
+  std::unique_ptr<RowWriter> w_;
+};
+
+class Hdf5Sink final : public Sink {
+ public:
+  Hdf5Sink(const std::string& path, std::vector<Hdf5Dataset> sets,
+           std::vector<std::pair<std::string, std::string>> attrs, const std::string& name)
+      : w_(path, std::move(sets), std::move(attrs), name) {}
+  void write(std::span<const double> values) override { w_.writeRow(values); }
+  void finish() override { w_.close(); }
+
+ private:
+  Hdf5EstimateWriter w_;
+};
+
+/// Rows from the filtering thread to the sink. Threaded: rows are collected in batches of kRows and
+/// written by a second thread; a pool of kBatches bounds the memory. Otherwise each row is written
+/// at once (live input).
+class RowPipe {
+ public:
+  RowPipe(Sink& sink, const Selection& sel, bool threaded) : sink_(sink), sel_(sel), width_(sel.index.size()) {
+    one_.resize(width_);
+    if (!threaded) return;
+    pool_.resize(kBatches);
+    for (auto& b : pool_) {
+      b.values.resize(kRows * width_);
+      free_.push_back(&b);
+    }
+    thread_ = std::thread([this] { drain(); });
+  }
+  ~RowPipe() {
+    if (thread_.joinable()) {
+      {
+        const std::lock_guard<std::mutex> lock(m_);
+        stop_ = true;
+      }
+      cv_.notify_all();
+      thread_.join();
+    }
+  }
+  RowPipe(const RowPipe&) = delete;
+  RowPipe& operator=(const RowPipe&) = delete;
+
+  void push(std::span<const double, kNumEstimateColumns> row) {
+    if (!thread_.joinable()) {
+      for (std::size_t i = 0; i < width_; ++i) one_[i] = row[sel_.index[i]];
+      sink_.write(one_);
+      return;
+    }
+    if (cur_ == nullptr) cur_ = take();
+    double* out = cur_->values.data() + cur_->rows * width_;
+    for (std::size_t i = 0; i < width_; ++i) out[i] = row[sel_.index[i]];
+    if (++cur_->rows == kRows) hand(std::exchange(cur_, nullptr));
+  }
+
+  /// Everything written (joins the writer thread); rethrows a write error.
+  void finish() {
+    if (thread_.joinable()) {
+      if (cur_ != nullptr && cur_->rows > 0) hand(std::exchange(cur_, nullptr));
+      {
+        const std::lock_guard<std::mutex> lock(m_);
+        done_ = true;
+      }
+      cv_.notify_all();
+      thread_.join();
+      if (error_) std::rethrow_exception(error_);
+    }
+    sink_.finish();
+  }
+
+ private:
+  static constexpr std::size_t kRows = 1024, kBatches = 4;
+  struct Batch {
+    std::vector<double> values;
+    std::size_t rows = 0;
+  };
+
+  Batch* take() {
+    std::unique_lock<std::mutex> lock(m_);
+    cv_.wait(lock, [&] { return !free_.empty() || error_; });
+    if (error_) std::rethrow_exception(error_);
+    Batch* b = free_.front();
+    free_.pop_front();
+    b->rows = 0;
+    return b;
+  }
+  void hand(Batch* b) {
+    {
+      const std::lock_guard<std::mutex> lock(m_);
+      if (error_) std::rethrow_exception(error_);
+      full_.push_back(b);
+    }
+    cv_.notify_all();
+  }
+  void drain() {
+    for (;;) {
+      Batch* b = nullptr;
+      {
+        std::unique_lock<std::mutex> lock(m_);
+        cv_.wait(lock, [&] { return !full_.empty() || done_ || stop_; });
+        if (stop_ || full_.empty()) return;
+        b = full_.front();
+        full_.pop_front();
+      }
+      try {
+        for (std::size_t r = 0; r < b->rows; ++r)
+          sink_.write(std::span<const double>(b->values.data() + r * width_, width_));
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(m_);
+        error_ = std::current_exception();
+        cv_.notify_all();
+        return;
+      }
+      {
+        const std::lock_guard<std::mutex> lock(m_);
+        free_.push_back(b);
+      }
+      cv_.notify_all();
+    }
+  }
+
+  Sink& sink_;
+  const Selection& sel_;
+  std::size_t width_;
+  std::vector<double> one_;
+  std::vector<Batch> pool_;
+  std::deque<Batch*> free_, full_;
+  Batch* cur_ = nullptr;
+  std::mutex m_;
+  std::condition_variable cv_;
+  bool done_ = false, stop_ = false;
+  std::exception_ptr error_;
+  std::thread thread_;
 };
 
 /// Sample-rate and gap statistics over the accepted time stamps.
@@ -94,17 +396,77 @@ const char* nonFiniteSensor(const ImuSample& s) {
   return nullptr;
 }
 
-void runCommand(const RunOptions& o) {
+/// A time stamp for the summary: epoch-sized values in fixed notation (not "1.7e+09").
+std::string fmtTime(double t) {
+  if (std::fabs(t) >= 1e5) return fmt::format("{:.3f} s", t);
+  return fmt::format("{:.6g} s", t);
+}
+
+/// What one run did, for the summary and the multi-file table.
+struct FileResult {
+  std::string input, output;
+  std::size_t samples = 0, written = 0, rejected_rows = 0, gaps = 0;
+  bool nine_d = false, ok = false;
+  double seconds = 0;
+  int exit_code = 0;
+  std::string error;
+};
+
+enum class OutKind { Text, Hdf5 };
+
+OutKind outKind(const RunOptions& o, const std::string& out_path) {
+  if (o.format_given) return lower(o.out.format) == "hdf5" ? OutKind::Hdf5 : OutKind::Text;
+  const std::string ext = lower(fs::path(out_path).extension().string());
+  return (ext == ".h5" || ext == ".hdf5" || ext == ".he5") ? OutKind::Hdf5 : OutKind::Text;
+}
+
+/// One recording → one output. Prints the per-file summary unless `multi` or --quiet.
+/// Serialises the creation and removal of output files among jobs (their signal clean-up list).
+FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& sel,
+                  const std::optional<Calibration>& cal, const std::string& input, const std::string& out_path,
+                  bool multi, std::mutex& target_lock) {
   const auto t_start = std::chrono::steady_clock::now();
-  const FilterConfig fc = resolveFilter(o.filter);
+  FileResult res;
+  res.input = input;
   const bool fail_on_bad = o.on_bad_sample == "fail";
-  std::optional<Calibration> cal;
-  if (!o.calibration.empty()) cal = loadCalibrationFile(o.calibration);
-  auto src = openSource(o.input, o.in);
-  OutputTarget target(o.out.path);
-  auto writer = makeWriter(o.out, target, estimateColumns(), src->live());
+  auto src = openSource(input, o.in);
+  const bool live = src->live();
+  const OutKind kind = outKind(o, out_path);
+  if (kind == OutKind::Hdf5 && (out_path.empty() || out_path == "-"))
+    throw UsageError("HDF5 output needs a file name: -o NAME.h5");
+  std::unique_ptr<OutputTarget> target;
+  {
+    const std::lock_guard<std::mutex> lock(target_lock);
+    // live text output goes to the named file itself, so that it can be followed while it grows
+    target = std::make_unique<OutputTarget>(out_path, live && kind == OutKind::Text);
+  }
+  res.output = target->name();
+  const int precision = parsePrecision(o.precision);
+  const bool time_in_seconds = o.in.rate_hz > 0 || parseTimeUnit(o.in.time_unit) == TimeUnit::Sec;
+  std::unique_ptr<Sink> sink;
+  if (kind == OutKind::Hdf5) {
+    std::vector<std::pair<std::string, std::string>> attrs = {
+        {"source", src->name()},
+        {"filter", std::string(filterName(fc.kind))},
+        {"frame", std::string(fc.frame == Frame::NED ? "NED" : "ENU")},
+        {"quaternion", "Hamilton [w x y z], sensor-to-earth"},
+        {"flags_doc", "bit mask per row, bits as in `orient run --help`"}};
+    sink = std::make_unique<Hdf5Sink>(target->writePath(), sel.datasets, std::move(attrs), target->name());
+  } else {
+    WriteOptions w;
+    w.flush_each_row = live;
+    w.significant_digits.assign(sel.index.size(), precision);
+    // t: with --precision N, or converted from ms/us/ns, 15 significant digits (123466 ms → 123.466,
+    // where the exact double reads 123.46600000000001); flags: always the exact integer
+    if (sel.time_at != SIZE_MAX) w.significant_digits[sel.time_at] = (precision > 0 || !time_in_seconds) ? std::max(15, precision) : 0;
+    if (sel.flags_at != SIZE_MAX) w.significant_digits[sel.flags_at] = 0;
+    sink = std::make_unique<TextSink>(
+        makeRowWriter(parseOutputFormat(lower(o.out.format)), target->stream(), sel.names, w, target->name()));
+  }
+  RowPipe pipe(*sink, sel, !live);
+  if (live) stopLiveInputOnSignal();
   Estimator est(fc);
-  Progress progress(!o.no_progress && !src->live());
+  Progress progress(!multi && !o.no_progress && !live);
 
   TimeStats ts(o.in.rate_hz > 0 ? 1.0 / o.in.rate_hz : 0.0);
   std::size_t n = 0, written = 0;
@@ -159,25 +521,41 @@ void runCommand(const RunOptions& o) {
     if ((n - 1) % o.out.every == 0) {
       row[0] = s.t;
       est.fillRow(row, flags);
-      writer->writeRow(row);
+      pipe.push(row);
       ++written;
     }
     progress.update(src->progress(), n);
   }
+  pipe.finish();
   progress.finish();
   if (n == 0) warn(fmt::format("{}: no data rows after the header", src->name()));
-  target.commit();
+  {
+    const std::lock_guard<std::mutex> lock(target_lock);
+    target->commit();
+    target.reset();
+  }
   ts.settle();
-  if (o.quiet) return;
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  res.samples = n;
+  res.written = written;
+  res.rejected_rows = flag_counts[4];
+  res.gaps = ts.gaps_;
+  res.nine_d = src->hasMag();
+  res.seconds = secs;
+  res.ok = true;
+  const int interrupted = liveInputSignal();
+  if (o.quiet || multi) return res;
 
   // ---- summary on stderr ----
-  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   const std::size_t rejected = bad_time_nonfinite + bad_time_order + nonfinite[0] + nonfinite[1] +
                                nonfinite[2] +
                                filter_rejected;  // a sample may count in several sensors; fine for a summary
   std::size_t rejected_rows = flag_counts[4];
-  fmt::print(stderr, "orient run: {} -> {} ({}, {})\n", src->name(), target.name(), filterName(fc.kind),
+  fmt::print(stderr, "orient run: {} -> {} ({}, {})\n", src->name(), res.output, filterName(fc.kind),
              src->hasMag() ? "9D" : "6D");
+  if (interrupted != 0)
+    fmt::print(stderr, "  interrupted by signal {} ({}): the rows up to then are written\n", interrupted,
+               interrupted == SIGINT ? "SIGINT" : interrupted == SIGTERM ? "SIGTERM" : "SIGHUP");
   fmt::print(stderr, "  samples read: {}, rows written: {}\n", n, written);
   if (rejected_rows == 0 && rejected == 0) {
     fmt::print(stderr, "  rejected: 0\n");
@@ -199,10 +577,9 @@ void runCommand(const RunOptions& o) {
   }
   if (ts.n_ > 0) {
     const double span = t_last - t_first;
-    fmt::print(
-        stderr,
-        "  time: {:.6g} s to {:.6g} s ({:.6g} s); rate: nominal {:.6g} Hz (median dt {}), mean {:.6g} Hz\n",
-        t_first, t_last, span, 1.0 / ts.nominal_, fmtDt(ts.nominal_), static_cast<double>(ts.n_) / span);
+    fmt::print(stderr, "  time: {} to {} ({:.6g} s); rate: nominal {:.6g} Hz (median dt {}), mean {:.6g} Hz\n",
+               fmtTime(t_first), fmtTime(t_last), span, 1.0 / ts.nominal_, fmtDt(ts.nominal_),
+               static_cast<double>(ts.n_) / span);
     fmt::print(stderr, "  dt: min {}, mean {}, max {}\n", fmtDt(ts.min_),
                fmtDt(ts.sum_ / static_cast<double>(ts.n_)), fmtDt(ts.max_));
     if (ts.gaps_ == 0) {
@@ -211,8 +588,7 @@ void runCommand(const RunOptions& o) {
       std::string list;
       for (const auto& g : ts.first_gaps_) {
         if (!list.empty()) list.append("; ");
-        list.append(
-            fmt::format("{} {} (t = {:.6g} s, dt = {})", src->locationKind(), g.loc, g.t, fmtDt(g.dt)));
+        list.append(fmt::format("{} {} (t = {}, dt = {})", src->locationKind(), g.loc, fmtTime(g.t), fmtDt(g.dt)));
       }
       fmt::print(stderr, "  gaps (dt > 10 periods): {}, largest {}, propagated with the real dt: {}{}\n",
                  ts.gaps_, fmtDt(ts.largest_gap_), list, ts.gaps_ > ts.first_gaps_.size() ? "; ..." : "");
@@ -233,6 +609,157 @@ void runCommand(const RunOptions& o) {
   } else {
     fmt::print(stderr, "  run time: {:.3g} s ({:.3g} samples/s)\n", secs, static_cast<double>(n) / secs);
   }
+  return res;
+}
+
+// ---- several inputs -----------------------------------------------------------------------------------
+
+bool isRecording(const fs::path& p) {
+  const std::string ext = lower(p.extension().string());
+  return ext == ".csv" || ext == ".txt" || ext == ".tsv" || ext == ".h5" || ext == ".hdf5" || ext == ".he5";
+}
+
+/// The inputs with every folder replaced by its recordings (*.csv, *.txt, *.tsv, *.h5, *.hdf5, *.he5;
+/// not recursive; sorted by name).
+std::vector<std::string> expandInputs(const std::vector<std::string>& inputs, bool& any_folder) {
+  std::vector<std::string> files;
+  any_folder = false;
+  for (const auto& in : inputs) {
+    std::error_code ec;
+    if (in != "-" && fs::is_directory(in, ec)) {
+      any_folder = true;
+      std::vector<std::string> found;
+      for (const auto& e : fs::directory_iterator(in, ec)) {
+        const std::string name = e.path().filename().string();
+        if (!name.empty() && name[0] != '.' && e.is_regular_file(ec) && isRecording(e.path()))
+          found.push_back(e.path().string());
+      }
+      if (ec) throw IoError(in, "cannot list the folder: " + ec.message());
+      if (found.empty()) warn(fmt::format("{}: no recording (*.csv, *.h5, *.hdf5, ...) in this folder", in));
+      std::sort(found.begin(), found.end());
+      files.insert(files.end(), found.begin(), found.end());
+    } else {
+      files.push_back(in);
+    }
+  }
+  return files;
+}
+
+/// The output name of `input` among several: OUT_DIR/<input stem>.est.<csv|jsonl|h5> (OUT_DIR: the
+/// -o folder, else the input's own folder).
+std::string outputNameFor(const RunOptions& o, const std::string& input) {
+  const fs::path in(input);
+  const std::string f = lower(o.out.format);
+  const char* ext = f == "hdf5" ? ".h5" : f == "jsonl" ? ".jsonl" : ".csv";
+  const fs::path dir = o.out.path.empty() ? in.parent_path() : fs::path(o.out.path);
+  return (dir / (in.stem().string() + ".est" + ext)).string();
+}
+
+void runMany(const RunOptions& o, const std::vector<std::string>& files) {
+  for (const auto& f : files)
+    if (f == "-") throw UsageError("'-' (stdin) can only be the only input of orient run");
+  if (!o.out.path.empty()) {
+    if (o.out.path == "-") throw UsageError("-o -: several inputs need an output folder (-o DIR), not stdout");
+    std::error_code ec;
+    if (fs::exists(o.out.path, ec) && !fs::is_directory(o.out.path, ec))
+      throw UsageError(fmt::format("-o {}: with several inputs -o names a folder (one output per input)", o.out.path));
+    fs::create_directories(o.out.path, ec);
+    if (ec) throw IoError(o.out.path, "cannot create the output folder: " + ec.message());
+  }
+  std::vector<std::string> outs;
+  std::map<std::string, std::string> seen;
+  for (const auto& f : files) {
+    outs.push_back(outputNameFor(o, f));
+    const std::string key = fs::weakly_canonical(outs.back()).string();
+    const auto [it, fresh] = seen.emplace(key, f);
+    if (!fresh)
+      throw UsageError(fmt::format("{} and {} would both be written to {}: give them different names or "
+                                   "run them separately",
+                                   it->second, f, outs.back()));
+  }
+  const FilterConfig fc = resolveFilter(o.filter);
+  const Selection sel = parseOutputColumns(o.output_columns);
+  std::optional<Calibration> cal;
+  if (!o.calibration.empty()) cal = loadCalibrationFile(o.calibration);
+  std::vector<FileResult> results(files.size());
+  std::atomic<std::size_t> next{0};
+  std::mutex target_lock;
+  const auto t_start = std::chrono::steady_clock::now();
+  const auto work = [&] {
+    for (;;) {
+      const std::size_t i = next.fetch_add(1);
+      if (i >= files.size()) return;
+      try {
+        results[i] = runOne(o, fc, sel, cal, files[i], outs[i], true, target_lock);
+      } catch (const std::exception& e) {
+        results[i].input = files[i];
+        results[i].output = outs[i];
+        results[i].error = e.what();
+        results[i].exit_code = exitCodeFor(e);
+      }
+    }
+  };
+  const unsigned jobs = std::max(1u, std::min<unsigned>(o.jobs == 0 ? std::thread::hardware_concurrency() : o.jobs,
+                                                        static_cast<unsigned>(files.size())));
+  std::vector<std::thread> pool;
+  for (unsigned j = 1; j < jobs; ++j) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+
+  std::size_t failed = 0, samples = 0, rows = 0;
+  int code = 0;
+  for (const auto& r : results) {
+    if (!r.ok) {
+      ++failed;
+      if (code == 0) code = r.exit_code;
+    }
+    samples += r.samples;
+    rows += r.written;
+  }
+  if (!o.quiet) {
+    std::size_t w = 4;
+    for (const auto& r : results) w = std::max(w, r.input.size());
+    fmt::print(stderr, "orient run: {} inputs, {} jobs, {}\n", files.size(), jobs, filterName(fc.kind));
+    fmt::print(stderr, "  {:<{}}  {:>9}  {:>9}  {:>2}  {:>8}  {:>4}  {:>7}  {}\n", "input", w, "samples", "rows",
+               "", "rejected", "gaps", "time_s", "output");
+    for (const auto& r : results) {
+      if (r.ok) {
+        fmt::print(stderr, "  {:<{}}  {:>9}  {:>9}  {:>2}  {:>8}  {:>4}  {:>7.3f}  {}\n", r.input, w, r.samples,
+                   r.written, r.nine_d ? "9D" : "6D", r.rejected_rows, r.gaps, r.seconds, r.output);
+      } else {
+        fmt::print(stderr, "  {:<{}}  error (exit {}): {}\n", r.input, w, r.exit_code, r.error);
+      }
+    }
+    fmt::print(stderr, "  total: {} samples, {} rows in {:.3g} s ({:.3g} samples/s); {} of {} inputs failed\n",
+               samples, rows, secs, static_cast<double>(samples) / secs, failed, files.size());
+  }
+  if (failed > 0) {
+    throw ExitWith(code, fmt::format("{} of {} inputs failed (first: {})", failed, files.size(),
+                                     std::find_if(results.begin(), results.end(), [](const FileResult& r) {
+                                       return !r.ok;
+                                     })->error));
+  }
+}
+
+void runCommand(const RunOptions& o) {
+  bool any_folder = false;
+  const std::vector<std::string> files = expandInputs(o.inputs, any_folder);
+  if (files.size() > 1 || any_folder) {
+    runMany(o, files);
+    return;
+  }
+  if (files.empty()) throw UsageError("orient run: no input");
+  const FilterConfig fc = resolveFilter(o.filter);
+  const Selection sel = parseOutputColumns(o.output_columns);
+  std::optional<Calibration> cal;
+  if (!o.calibration.empty()) cal = loadCalibrationFile(o.calibration);
+  std::mutex target_lock;
+  runOne(o, fc, sel, cal, files.front(), o.out.path, false, target_lock);
+  if (const int sig = liveInputSignal(); sig != 0) {
+    std::fflush(stderr);
+    std::exit(128 + sig);
+  }
 }
 
 }  // namespace
@@ -240,15 +767,36 @@ void runCommand(const RunOptions& o) {
 void registerRun(CLI::App& app) {
   auto o = std::make_shared<RunOptions>();
   CLI::App* sub =
-      app.add_subcommand("run", "Run a filter over an IMU recording; one output row per input row");
+      app.add_subcommand("run", "Run a filter over IMU recordings; one output row per input row");
   sub->add_option(
-         "input", o->input,
-         "Input: a CSV file (header t,gx,gy,gz,ax,ay,az[,mx,my,mz]), '-' for CSV on stdin (live: each "
-         "row is written and flushed as soon as its sample arrives), or a BROAD .hdf5 trial")
+         "input", o->inputs,
+         "Input(s): a CSV file (header t,gx,gy,gz,ax,ay,az[,mx,my,mz]), '-' for CSV on stdin, a FIFO or "
+         "<(command) (live: each row is written and flushed as soon as its sample arrives; Ctrl-C ends the "
+         "run with the rows so far written and the summary printed), or a BROAD .hdf5 trial. Several files "
+         "or folders (their *.csv, *.h5, *.hdf5): each gets its own output, -o names the output folder "
+         "(default: next to the input), named <input stem>.est.csv (.jsonl, .h5 by --format), and one table "
+         "sums them up")
       ->required();
   addInputOptions(*sub, o->in);
   addFilterOptions(*sub, o->filter);
   addOutputOptions(*sub, o->out);
+  sub->add_option("--output-columns", o->output_columns,
+                  fmt::format("Columns to write, a comma list of quantities ({}; 'all' = every column) "
+                              "and/or single column names (qw, yaw_deg, ...). HDF5: one dataset per quantity "
+                              "(or per single column), attributes 'unit' and 'columns'",
+                              quantityList()))
+      ->default_str("all")
+      ->group("Output");
+  sub->add_option("--precision", o->precision,
+                  "Significant digits of the written values (1..17), or 'exact': the shortest decimal that "
+                  "reads back as the same double (default). t is written with at least 15 significant digits "
+                  "when not exact or when converted from --time-unit ms/us/ns (123466 ms -> 123.466); flags "
+                  "are exact integers. HDF5 stores the doubles themselves")
+      ->default_str("exact")
+      ->group("Output");
+  sub->add_option("-j,--jobs", o->jobs, "Several inputs: run this many at once (0 = one per core)")
+      ->default_str("1")
+      ->group("Output");
   sub->add_option(
          "--on-bad-sample", o->on_bad_sample,
          "A sample with NaN/Inf or a non-increasing time stamp: skip (row flagged, counted; default) or "
@@ -260,7 +808,11 @@ void registerRun(CLI::App& app) {
   sub->add_option("--calibration", o->calibration,
                   "Calibration JSON (orient calibrate): acc and mag are corrected before the filter "
                   "(after --remap; see docs/calibration.md)");
-  sub->callback([o] { runCommand(*o); });
+  CLI::Option* format = sub->get_option("--format");
+  sub->callback([o, format] {
+    o->format_given = format->count() > 0;
+    runCommand(*o);
+  });
 }
 
 }  // namespace orient::cli

@@ -3,3 +3,6 @@
 # Mahony baselines over a simulated recording. Takes Google Benchmark's flags.
 add_executable(orient-bench bench_filters.cpp)
 target_link_libraries(orient-bench PRIVATE orient::orient orient_warnings benchmark::benchmark)
+# orient-filter-rate: filter-only samples/s on a recording in memory (the yardstick of bench/run_io.sh).
+add_executable(orient-filter-rate filter_rate.cpp)
+target_link_libraries(orient-filter-rate PRIVATE orient::orient orient_warnings)

@@ -8,6 +8,7 @@ add_library(orient SHARED
   io_hdf5.cpp
   io_broad_isolated.cpp
   io_writer.cpp
+  io_hdf5_writer.cpp
   analysis.cpp
   madgwick.cpp
   mahony.cpp

@@ -75,10 +75,13 @@ void RowWriter::checkRow(std::span<const double> values) const {
                      std::to_string(columns_.size()) + " columns");
 }
 
-void RowWriter::appendNumber(double v) {
+void RowWriter::appendNumber(double v, std::size_t column) {
   char tmp[512];  // fixed notation of 1e308 with a large precision still fits
   std::to_chars_result r{};
-  if (opts_.precision < 0 || !std::isfinite(v)) {
+  const int sig = column < opts_.significant_digits.size() ? opts_.significant_digits[column] : 0;
+  if (sig > 0 && std::isfinite(v)) {
+    r = std::to_chars(tmp, tmp + sizeof tmp, v, std::chars_format::general, std::min(sig, 17));
+  } else if (opts_.precision < 0 || !std::isfinite(v)) {
     r = std::to_chars(tmp, tmp + sizeof tmp, v);
   } else {
     r = std::to_chars(tmp, tmp + sizeof tmp, v, std::chars_format::fixed, std::min(opts_.precision, 150));
@@ -115,7 +118,7 @@ void CsvEstimateWriter::writeRow(std::span<const double> values) {
   buf_.clear();
   for (std::size_t i = 0; i < values.size(); ++i) {
     if (i > 0) buf_ += opts_.delimiter;
-    appendNumber(values[i]);
+    appendNumber(values[i], i);
   }
   buf_ += '\n';
   emit();
@@ -138,7 +141,7 @@ void JsonLinesWriter::writeRow(std::span<const double> values) {
   for (std::size_t i = 0; i < values.size(); ++i) {
     buf_ += keys_[i];
     if (std::isfinite(values[i])) {
-      appendNumber(values[i]);
+      appendNumber(values[i], i);
     } else {
       buf_ += "null";
     }

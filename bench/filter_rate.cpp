@@ -1,0 +1,61 @@
+// orient-filter-rate: the filter-only rate of `orient run` on a recording — the samples read into
+// memory first (CSV through CsvImuReader, HDF5 through readBroadImu), then timed: Ekf21d update and
+// every value of an output row fetched (quaternion, Euler angles, rate, linear acceleration, field,
+// biases), nothing parsed, formatted or written. Prints the best of RUNS passes as samples/s, the
+// yardstick that bench/run_io.sh compares `orient run` with.
+//
+// Usage: orient-filter-rate FILE [RUNS]
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "orient/ekf21.hpp"
+#include "orient/io.hpp"
+
+int main(int argc, char** argv) {
+  using namespace orient;
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: orient-filter-rate FILE [RUNS]\n");
+    return 2;
+  }
+  const std::string path = argv[1];
+  const int runs = argc > 2 ? std::max(1, std::atoi(argv[2])) : 3;
+  try {
+    std::vector<ImuSample> samples;
+    const std::string ext = path.size() > 3 ? path.substr(path.find_last_of('.') + 1) : "";
+    if (ext == "h5" || ext == "hdf5") {
+      samples = readBroadImu(path);
+    } else {
+      CsvImuReader r(path);
+      ImuSample s;
+      while (r.next(s)) samples.push_back(s);
+    }
+    double best = 1e300, sink = 0;
+    for (int k = 0; k < runs; ++k) {
+      Ekf21d f;
+      const auto t0 = std::chrono::steady_clock::now();
+      double t_prev = 0;
+      for (std::size_t i = 0; i < samples.size(); ++i) {
+        const ImuSample& s = samples[i];
+        const double dt = i == 0 ? 0.0 : s.t - t_prev;
+        t_prev = s.t;
+        const std::uint32_t flags =
+            s.has_mag ? f.update(s.gyr_body, s.acc_body, s.mag_body, dt) : f.update(s.gyr_body, s.acc_body, dt);
+        const auto q = f.quaternion();
+        const auto e = f.eulerRad();
+        sink += q.w() + e(2) + f.rate()(0) + f.linAcc()(1) + f.field()(2) + f.gyrBias()(0) + f.accBias()(1) +
+                f.magBias()(2) + flags;
+      }
+      best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    std::printf("%zu samples, best of %d: %.4f s, %.0f samples/s (checksum %.6g)\n", samples.size(), runs, best,
+                static_cast<double>(samples.size()) / best, sink);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "orient-filter-rate: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

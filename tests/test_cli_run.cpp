@@ -1,0 +1,449 @@
+// Tests of `orient run`'s output and input handling: --output-columns, --precision, time written back
+// from ms, HDF5 output (read back with the HDF5 C API), FIFO and <(...) inputs read once, a live run
+// to a named file interrupted by SIGINT, several inputs with -j and their output names.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <hdf5.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kCli = ORIENT_CLI_PATH;
+const std::string kFix = std::string(ORIENT_SOURCE_DIR) + "/tests/data/cli/";
+
+struct Result {
+  int rc = -1;
+  std::string out, err;
+};
+
+fs::path tmpDir() {
+  static const fs::path d = [] {
+    fs::path p = fs::temp_directory_path() / ("orient_test_cli_run_" + std::to_string(::getpid()));
+    fs::create_directories(p);
+    return p;
+  }();
+  return d;
+}
+
+class CleanTmp : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(tmpDir(), ec);
+  }
+};
+[[maybe_unused]] ::testing::Environment* const kCleanTmp = ::testing::AddGlobalTestEnvironment(new CleanTmp);
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void writeFile(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
+
+std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+
+/// Run `orient ARGS` through bash (for <(...)).
+Result run(const std::string& args) {
+  static int k = 0;
+  const fs::path o = tmpDir() / ("out" + std::to_string(k) + ".txt");
+  const fs::path e = tmpDir() / ("err" + std::to_string(k) + ".txt");
+  ++k;
+  const std::string inner = "'" + kCli + "' " + args + " >'" + o.string() + "' 2>'" + e.string() + "'";
+  std::string esc;
+  for (char c : inner) esc += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  const std::string cmd = "bash -c '" + esc + "'";
+  const int st = std::system(cmd.c_str());
+  Result r;
+  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  r.out = slurp(o);
+  r.err = slurp(e);
+  return r;
+}
+
+std::vector<std::string> lines(const std::string& s) {
+  std::vector<std::string> v;
+  std::istringstream in(s);
+  std::string l;
+  while (std::getline(in, l)) v.push_back(l);
+  return v;
+}
+
+std::vector<std::string> split(const std::string& s, char d = ',') {
+  std::vector<std::string> v;
+  std::string f;
+  std::istringstream in(s);
+  while (std::getline(in, f, d)) v.push_back(f);
+  return v;
+}
+
+void expectContains(const std::string& hay, const std::string& needle) {
+  EXPECT_NE(hay.find(needle), std::string::npos) << "expected '" << needle << "' in:\n" << hay;
+}
+
+/// A simulated 9D recording (10 s at 100 Hz), made once.
+const fs::path& sim9() {
+  static const fs::path p = [] {
+    fs::path f = tmpDir() / "sim9.csv";
+    const Result r = run("simulate --scenario brisk --duration 10 --seed 5 -o " + q(f));
+    EXPECT_EQ(r.rc, 0) << r.err;
+    return f;
+  }();
+  return p;
+}
+
+/// The full default output of sim9 (exact values), made once.
+const std::string& sim9Full() {
+  static const std::string s = [] {
+    const Result r = run("run " + q(sim9()) + " -q");
+    EXPECT_EQ(r.rc, 0) << r.err;
+    return r.out;
+  }();
+  return s;
+}
+
+std::size_t columnOf(const std::string& header, const std::string& name) {
+  const auto h = split(header);
+  for (std::size_t i = 0; i < h.size(); ++i)
+    if (h[i] == name) return i;
+  ADD_FAILURE() << "no column " << name << " in " << header;
+  return 0;
+}
+
+// ---- HDF5 reading (C API) -----------------------------------------------------------------------
+
+struct H5Data {
+  std::vector<hsize_t> dims;
+  std::vector<double> values;
+  std::string unit, columns;
+  bool is_uint32 = false;
+};
+
+std::string readStringAttr(hid_t obj, const char* name) {
+  if (H5Aexists(obj, name) <= 0) return "<absent>";
+  const hid_t a = H5Aopen(obj, name, H5P_DEFAULT);
+  const hid_t t = H5Aget_type(a);
+  std::string s;
+  if (H5Tis_variable_str(t) > 0) {
+    char* p = nullptr;
+    const hid_t mt = H5Tcopy(H5T_C_S1);
+    H5Tset_size(mt, H5T_VARIABLE);
+    H5Tset_cset(mt, H5T_CSET_UTF8);
+    if (H5Aread(a, mt, &p) >= 0 && p != nullptr) {
+      s = p;
+      H5free_memory(p);
+    }
+    H5Tclose(mt);
+  }
+  H5Tclose(t);
+  H5Aclose(a);
+  return s;
+}
+
+H5Data readDataset(const fs::path& file, const char* name) {
+  H5Data d;
+  const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  EXPECT_GE(f, 0) << file;
+  if (f < 0) return d;
+  const hid_t ds = H5Dopen2(f, name, H5P_DEFAULT);
+  EXPECT_GE(ds, 0) << "dataset " << name;
+  if (ds >= 0) {
+    const hid_t sp = H5Dget_space(ds);
+    const int rank = H5Sget_simple_extent_ndims(sp);
+    d.dims.resize(static_cast<std::size_t>(rank));
+    H5Sget_simple_extent_dims(sp, d.dims.data(), nullptr);
+    hsize_t n = 1;
+    for (auto x : d.dims) n *= x;
+    const hid_t t = H5Dget_type(ds);
+    d.is_uint32 = H5Tget_class(t) == H5T_INTEGER && H5Tget_size(t) == 4 && H5Tget_sign(t) == H5T_SGN_NONE;
+    d.values.resize(n);
+    H5Dread(ds, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, d.values.data());
+    d.unit = readStringAttr(ds, "unit");
+    d.columns = readStringAttr(ds, "columns");
+    H5Tclose(t);
+    H5Sclose(sp);
+    H5Dclose(ds);
+  }
+  H5Fclose(f);
+  return d;
+}
+
+}  // namespace
+
+// ---- columns and precision ------------------------------------------------------------------------
+
+TEST(CliRunColumns, SelectionWritesThoseColumnsWithTheSameValues) {
+  const auto full = lines(sim9Full());
+  const Result r = run("run " + q(sim9()) + " -q --output-columns t,quat,bias_gyr,yaw_deg,flags");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto sel = lines(r.out);
+  ASSERT_EQ(sel.size(), full.size());
+  EXPECT_EQ(sel[0], "t,qw,qx,qy,qz,bgx,bgy,bgz,yaw_deg,flags");
+  for (std::size_t i = 1; i < full.size(); i += 97) {
+    const auto a = split(full[i]);
+    const auto b = split(sel[i]);
+    ASSERT_EQ(b.size(), 10u);
+    const std::vector<std::string> names = {"t", "qw", "qx", "qy", "qz", "bgx", "bgy", "bgz", "yaw_deg", "flags"};
+    for (std::size_t k = 0; k < names.size(); ++k) EXPECT_EQ(b[k], a[columnOf(full[0], names[k])]) << names[k];
+  }
+}
+
+TEST(CliRunColumns, UnknownOrRepeatedNameIsAUsageError) {
+  Result r = run("run " + q(sim9()) + " --output-columns quat,speed");
+  EXPECT_EQ(r.rc, 2);
+  expectContains(r.err, "unknown name 'speed'");
+  expectContains(r.err, "bias_gyr");
+  r = run("run " + q(sim9()) + " --output-columns quat,qw");
+  EXPECT_EQ(r.rc, 2);
+  expectContains(r.err, "repeats column 'qw'");
+}
+
+TEST(CliRunPrecision, SignificantDigitsCloseToExactAndSmaller) {
+  const auto full = lines(sim9Full());
+  const Result r = run("run " + q(sim9()) + " -q --precision 6");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto p6 = lines(r.out);
+  ASSERT_EQ(p6.size(), full.size());
+  EXPECT_LT(r.out.size(), sim9Full().size() * 3 / 4);
+  const std::size_t flags_col = columnOf(full[0], "flags");
+  for (std::size_t i = 1; i < full.size(); i += 53) {
+    const auto a = split(full[i]);
+    const auto b = split(p6[i]);
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t k = 1; k < a.size(); ++k) {
+      if (a[k] == "nan") {
+        EXPECT_EQ(b[k], "nan");
+        continue;
+      }
+      const double x = std::strtod(a[k].c_str(), nullptr), y = std::strtod(b[k].c_str(), nullptr);
+      EXPECT_LE(std::fabs(x - y), 5e-6 * std::fabs(x) + 1e-300) << "column " << k << ": " << a[k] << " vs " << b[k];
+      std::size_t digits = 0;
+      for (char c : b[k].substr(0, b[k].find('e'))) digits += (c >= '0' && c <= '9') ? 1 : 0;
+      EXPECT_LE(digits, 6u + 1u) << b[k];  // a leading "0." adds one
+    }
+    EXPECT_EQ(b[flags_col], a[flags_col]);
+    EXPECT_EQ(std::strtod(b[0].c_str(), nullptr), std::strtod(a[0].c_str(), nullptr));  // t unchanged
+  }
+  EXPECT_EQ(run("run " + q(sim9()) + " --precision 0").rc, 2);
+  EXPECT_EQ(run("run " + q(sim9()) + " --precision lots").rc, 2);
+}
+
+TEST(CliRunTime, MillisecondTimeStampsWrittenBackWithoutConversionNoise) {
+  std::ostringstream in;
+  in.precision(10);
+  in << "t,gx,gy,gz,ax,ay,az\n";
+  for (int i = 0; i < 400; ++i) in << 123000 + 3 * i + (i % 3 == 0 ? 0.5 : 0.0) << ",0,0,0,0,0,9.81\n";
+  const fs::path f = tmpDir() / "ms.csv";
+  writeFile(f, in.str());
+  const Result r = run("run " + q(f) + " -q --time-unit ms --output-columns t");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto l = lines(r.out);
+  ASSERT_EQ(l.size(), 401u);
+  for (int i = 0; i < 400; ++i) {
+    const double got = std::strtod(l[static_cast<std::size_t>(i) + 1].c_str(), nullptr);
+    EXPECT_LE(l[static_cast<std::size_t>(i) + 1].size(), 9u) << l[static_cast<std::size_t>(i) + 1];
+    EXPECT_NEAR(got, (123000 + 3 * i + (i % 3 == 0 ? 0.5 : 0.0)) / 1000.0, 1e-12);
+  }
+  EXPECT_EQ(l[1], "123.0005");
+  EXPECT_EQ(l[2], "123.003");
+  EXPECT_EQ(l[3], "123.006");
+  EXPECT_EQ(l[4], "123.0095");
+}
+
+TEST(CliRunTime, EpochTimeStampsInTheSummaryAreNotRounded) {
+  std::ostringstream in;
+  in << "t,gx,gy,gz,ax,ay,az\n";
+  in.precision(17);
+  for (int i = 0; i < 300; ++i) in << 1700000000.0 + 0.01 * i << ",0,0,0,0,0,9.81\n";
+  const fs::path f = tmpDir() / "epoch.csv";
+  writeFile(f, in.str());
+  const Result r = run("run " + q(f) + " -o /dev/null");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  expectContains(r.err, "time: 1700000000.000 s to 1700000002.990 s");
+  EXPECT_EQ(r.err.find("e+09"), std::string::npos) << r.err;
+}
+
+// ---- HDF5 output -----------------------------------------------------------------------------------
+
+TEST(CliRunHdf5, OneDatasetPerQuantityWithUnitsAndTheCsvValues) {
+  const fs::path h5 = tmpDir() / "est.h5";
+  const Result r = run("run " + q(sim9()) + " -q -o " + q(h5));
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto full = lines(sim9Full());
+  const std::size_t n = full.size() - 1;
+  struct Want {
+    const char* name;
+    std::size_t width;
+    const char* unit;
+    const char* first_column;
+  };
+  const Want wants[] = {{"t", 1, "s", "t"},          {"quat", 4, "1", "qw"},         {"euler_deg", 3, "deg", "roll_deg"},
+                        {"rate", 3, "rad/s", "wx"},  {"lin_acc", 3, "m/s^2", "lax"}, {"bias_gyr", 3, "rad/s", "bgx"},
+                        {"bias_acc", 3, "m/s^2", "bax"}, {"bias_mag", 3, "uT", "bmx"}, {"flags", 1, "1", "flags"}};
+  for (const auto& w : wants) {
+    const H5Data d = readDataset(h5, w.name);
+    ASSERT_EQ(d.dims.size(), w.width == 1 ? 1u : 2u) << w.name;
+    EXPECT_EQ(d.dims[0], n) << w.name;
+    if (w.width > 1) EXPECT_EQ(d.dims[1], w.width) << w.name;
+    EXPECT_EQ(d.unit, w.unit) << w.name;
+    EXPECT_EQ(d.columns.substr(0, std::strlen(w.first_column)), w.first_column) << w.name;
+    EXPECT_EQ(d.is_uint32, std::string(w.name) == "flags") << w.name;
+    const std::size_t c0 = columnOf(full[0], w.first_column);
+    for (std::size_t i = 0; i < n; i += 41) {
+      const auto row = split(full[i + 1]);
+      for (std::size_t k = 0; k < w.width; ++k) {
+        const double csv = std::strtod(row[c0 + k].c_str(), nullptr);
+        const double h = d.values[i * w.width + k];
+        if (std::isnan(csv)) {
+          EXPECT_TRUE(std::isnan(h));
+        } else {
+          EXPECT_EQ(h, csv) << w.name << " row " << i;  // the exact CSV reads back as the same double
+        }
+      }
+    }
+  }
+}
+
+TEST(CliRunHdf5, SelectedColumnsAndBroadInput) {
+  const fs::path h5 = tmpDir() / "tiny_est.hdf5";
+  const Result r = run("run " + q(kFix + "tiny_broad.hdf5") + " -q --output-columns quat,yaw_deg -o " + q(h5));
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const H5Data quat = readDataset(h5, "quat");
+  const H5Data yaw = readDataset(h5, "yaw_deg");
+  ASSERT_EQ(quat.dims.size(), 2u);
+  ASSERT_EQ(yaw.dims.size(), 1u);
+  EXPECT_EQ(quat.dims[0], yaw.dims[0]);
+  EXPECT_GT(quat.dims[0], 0u);
+  EXPECT_EQ(yaw.unit, "deg");
+  for (std::size_t i = 0; i < quat.dims[0]; ++i) {
+    const double* qq = &quat.values[4 * i];
+    EXPECT_NEAR(qq[0] * qq[0] + qq[1] * qq[1] + qq[2] * qq[2] + qq[3] * qq[3], 1.0, 1e-9);
+  }
+  // stdout cannot take HDF5
+  const Result s = run("run " + q(sim9()) + " --format hdf5");
+  EXPECT_EQ(s.rc, 2);
+  expectContains(s.err, "HDF5 output needs a file name");
+}
+
+// ---- inputs that are not regular files ----------------------------------------------------------------
+
+TEST(CliRunInput, ProcessSubstitutionAndFifoAreReadOnce) {
+  Result r = run("run <(cat " + q(sim9()) + ") -q");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_EQ(r.out, sim9Full());
+  const fs::path fifo = tmpDir() / "in.fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  r = run("run " + q(fifo) + " -q & cat " + q(sim9()) + " > " + q(fifo) + "; wait $!");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_EQ(r.out, sim9Full());
+}
+
+// ---- live output to a named file, interrupted -----------------------------------------------------------
+
+TEST(CliRunLive, NamedFileGrowsAsRowsArriveAndSigintKeepsThemWithTheSummary) {
+  const auto in = lines(slurp(sim9()));
+  ASSERT_GT(in.size(), 200u);
+  const fs::path out = tmpDir() / "live.csv";
+  const fs::path err = tmpDir() / "live_err.txt";
+  int p[2];
+  ASSERT_EQ(::pipe(p), 0);
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    ::dup2(p[0], STDIN_FILENO);
+    ::close(p[0]);
+    ::close(p[1]);
+    const int fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, STDERR_FILENO);
+    ::execl(kCli.c_str(), kCli.c_str(), "run", "-", "-o", out.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  ::close(p[0]);
+  std::string chunk;
+  for (std::size_t i = 0; i <= 150; ++i) chunk += in[i] + "\n";  // header + 150 samples
+  ASSERT_EQ(::write(p[1], chunk.data(), chunk.size()), static_cast<ssize_t>(chunk.size()));
+  // the rows appear in the named file while the input stays open
+  std::size_t rows = 0;
+  for (int k = 0; k < 200 && rows < 151; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    rows = lines(slurp(out)).size();
+  }
+  EXPECT_EQ(rows, 151u) << "the named output did not grow while the input was open";
+  ::kill(pid, SIGINT);
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  ::close(p[1]);
+  ASSERT_TRUE(WIFEXITED(st));
+  EXPECT_EQ(WEXITSTATUS(st), 128 + SIGINT);
+  const auto got = lines(slurp(out));
+  EXPECT_EQ(got.size(), 151u);
+  const std::string e = slurp(err);
+  expectContains(e, "interrupted by signal");
+  expectContains(e, "samples read: 150, rows written: 150");
+  // the rows are those of the whole run
+  const auto full = lines(sim9Full());
+  for (std::size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], full[i]) << "row " << i;
+}
+
+// ---- several inputs ------------------------------------------------------------------------------------
+
+TEST(CliRunMany, FoldersAndFilesWithJobsOneOutputEachAndOneTable) {
+  const fs::path dir = tmpDir() / "many_in";
+  fs::create_directories(dir);
+  fs::copy_file(sim9(), dir / "a.csv", fs::copy_options::overwrite_existing);
+  fs::copy_file(sim9(), dir / "b.csv", fs::copy_options::overwrite_existing);
+  writeFile(dir / "notes.md", "not a recording\n");
+  const fs::path out = tmpDir() / "many_out";
+  const Result r = run("run " + q(dir) + " " + q(kFix + "tiny_broad.hdf5") + " -j 2 -o " + q(out));
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_EQ(slurp(out / "a.est.csv"), sim9Full());
+  EXPECT_EQ(slurp(out / "b.est.csv"), sim9Full());
+  EXPECT_TRUE(fs::exists(out / "tiny_broad.est.csv"));
+  EXPECT_FALSE(fs::exists(out / "notes.est.csv"));
+  expectContains(r.err, "3 inputs, 2 jobs");
+  expectContains(r.err, "a.csv");
+  expectContains(r.err, "tiny_broad.hdf5");
+  expectContains(r.err, "0 of 3 inputs failed");
+  // HDF5 for all of them
+  const Result h = run("run " + q(dir) + " -q --format hdf5 -o " + q(out));
+  ASSERT_EQ(h.rc, 0) << h.err;
+  EXPECT_EQ(readDataset(out / "a.est.h5", "quat").dims.size(), 2u);
+}
+
+TEST(CliRunMany, ABadInputFailsAloneAndNameClashesAreRefused) {
+  const fs::path out = tmpDir() / "bad_out";
+  const Result r = run("run " + q(sim9()) + " " + q(kFix + "not_number.csv") + " -o " + q(out));
+  EXPECT_EQ(r.rc, 3) << r.err;
+  EXPECT_TRUE(fs::exists(out / "sim9.est.csv"));
+  EXPECT_FALSE(fs::exists(out / "not_number.est.csv"));
+  expectContains(r.err, "not_number.csv  error (exit 3)");
+  expectContains(r.err, "1 of 2 inputs failed");
+  const fs::path other = tmpDir() / "other";
+  fs::create_directories(other);
+  fs::copy_file(sim9(), other / "sim9.csv", fs::copy_options::overwrite_existing);
+  const Result c = run("run " + q(sim9()) + " " + q(other / "sim9.csv") + " -o " + q(out));
+  EXPECT_EQ(c.rc, 2);
+  expectContains(c.err, "would both be written to");
+  const Result f = run("run " + q(sim9()) + " " + q(sim9()) + " -o " + q(out / "sim9.est.csv"));
+  EXPECT_EQ(f.rc, 2);
+  expectContains(f.err, "-o names a folder");
+}
