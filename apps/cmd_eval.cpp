@@ -133,7 +133,7 @@ void registerEval(CLI::App& app) {
                   "BROAD-layout folder (trials.json + <trial>.hdf5): run the filter on every trial present");
   addFilterOptions(*sub, o->filter);
   sub->add_option("--trials", o->trials, "Only trials whose name starts with one of these (e.g. 29 31_)");
-  sub->add_option("--threads", o->threads, "Worker threads over trials (0 = all cores)")->default_val(0);
+  sub->add_option("-j,--threads", o->threads, "Worker threads over trials (0 = all cores)")->default_val(0);
   sub->add_flag("--no-mag", o->no_mag, "6D: run the filters without the magnetometer");
   sub->add_option("--json", o->json, "Write the scores as JSON to this file ('-' = stdout)");
   sub->add_option("--csv", o->csv,

@@ -450,7 +450,7 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
         {"filter", std::string(filterName(fc.kind))},
         {"frame", std::string(fc.frame == Frame::NED ? "NED" : "ENU")},
         {"quaternion", "Hamilton [w x y z], sensor-to-earth"},
-        {"flags_doc", "bit mask per row, bits as in `orient run --help`"}};
+        {"flags_doc", "bit mask per row: the kFlag bits of include/orient/ekf21.hpp (docs/cli.md)"}};
     sink = std::make_unique<Hdf5Sink>(target->writePath(), sel.datasets, std::move(attrs), target->name());
   } else {
     WriteOptions w;

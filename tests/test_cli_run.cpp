@@ -236,12 +236,19 @@ TEST(CliRunPrecision, SignificantDigitsCloseToExactAndSmaller) {
       }
       const double x = std::strtod(a[k].c_str(), nullptr), y = std::strtod(b[k].c_str(), nullptr);
       EXPECT_LE(std::fabs(x - y), 5e-6 * std::fabs(x) + 1e-300) << "column " << k << ": " << a[k] << " vs " << b[k];
-      std::size_t digits = 0;
-      for (char c : b[k].substr(0, b[k].find('e'))) digits += (c >= '0' && c <= '9') ? 1 : 0;
-      EXPECT_LE(digits, 6u + 1u) << b[k];  // a leading "0." adds one
+      std::size_t digits = 0;  // significant digits: those after the leading zeros
+      bool leading = true;
+      for (char c : b[k].substr(0, b[k].find('e'))) {
+        if (c < '0' || c > '9') continue;
+        if (c != '0') leading = false;
+        digits += leading ? 0 : 1;
+      }
+      EXPECT_LE(digits, 6u) << b[k];
     }
     EXPECT_EQ(b[flags_col], a[flags_col]);
-    EXPECT_EQ(std::strtod(b[0].c_str(), nullptr), std::strtod(a[0].c_str(), nullptr));  // t unchanged
+    // t keeps 15 significant digits: 4.77 where the exact double 0.01 * 477 reads 4.7700000000000005
+    EXPECT_NEAR(std::strtod(b[0].c_str(), nullptr), std::strtod(a[0].c_str(), nullptr), 1e-13);
+    EXPECT_LE(b[0].size(), 5u) << b[0];
   }
   EXPECT_EQ(run("run " + q(sim9()) + " --precision 0").rc, 2);
   EXPECT_EQ(run("run " + q(sim9()) + " --precision lots").rc, 2);
@@ -303,7 +310,9 @@ TEST(CliRunHdf5, OneDatasetPerQuantityWithUnitsAndTheCsvValues) {
     const H5Data d = readDataset(h5, w.name);
     ASSERT_EQ(d.dims.size(), w.width == 1 ? 1u : 2u) << w.name;
     EXPECT_EQ(d.dims[0], n) << w.name;
-    if (w.width > 1) EXPECT_EQ(d.dims[1], w.width) << w.name;
+    if (w.width > 1) {
+      EXPECT_EQ(d.dims[1], w.width) << w.name;
+    }
     EXPECT_EQ(d.unit, w.unit) << w.name;
     EXPECT_EQ(d.columns.substr(0, std::strlen(w.first_column)), w.first_column) << w.name;
     EXPECT_EQ(d.is_uint32, std::string(w.name) == "flags") << w.name;
@@ -352,7 +361,8 @@ TEST(CliRunInput, ProcessSubstitutionAndFifoAreReadOnce) {
   EXPECT_EQ(r.out, sim9Full());
   const fs::path fifo = tmpDir() / "in.fifo";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  r = run("run " + q(fifo) + " -q & cat " + q(sim9()) + " > " + q(fifo) + "; wait $!");
+  ASSERT_EQ(std::system(("(cat " + q(sim9()) + " > " + q(fifo) + ") &").c_str()), 0);  // blocks until read
+  r = run("run " + q(fifo) + " -q");
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_EQ(r.out, sim9Full());
 }
