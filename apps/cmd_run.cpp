@@ -155,9 +155,10 @@ Selection parseOutputColumns(const std::string& spec) {
     }
     const auto it = std::find(cols.begin(), cols.end(), item);
     if (it == cols.end())
-      throw UsageError(fmt::format("--output-columns: unknown name '{}' (quantities: all, {}; or single columns: "
-                                   "{})",
-                                   item, quantityList(), fmt::join(cols, ",")));
+      throw UsageError(
+          fmt::format("--output-columns: unknown name '{}' (quantities: all, {}; or single columns: "
+                      "{})",
+                      item, quantityList(), fmt::join(cols, ",")));
     const auto c = static_cast<std::size_t>(it - cols.begin());
     add(c, item);
     const Quantity* owner = quantityOfColumn(c);
@@ -172,7 +173,8 @@ int parsePrecision(const std::string& s) {
   int n = 0;
   const auto r = std::from_chars(s.data(), s.data() + s.size(), n);
   if (r.ec != std::errc() || r.ptr != s.data() + s.size() || n < 1 || n > 17)
-    throw UsageError(fmt::format("--precision '{}': expected a number of significant digits 1..17 or 'exact'", s));
+    throw UsageError(
+        fmt::format("--precision '{}': expected a number of significant digits 1..17 or 'exact'", s));
   return n;
 }
 
@@ -214,7 +216,8 @@ class Hdf5Sink final : public Sink {
 /// at once (live input).
 class RowPipe {
  public:
-  RowPipe(Sink& sink, const Selection& sel, bool threaded) : sink_(sink), sel_(sel), width_(sel.index.size()) {
+  RowPipe(Sink& sink, const Selection& sel, bool threaded)
+      : sink_(sink), sel_(sel), width_(sel.index.size()) {
     one_.resize(width_);
     if (!threaded) return;
     pool_.resize(kBatches);
@@ -423,8 +426,8 @@ OutKind outKind(const RunOptions& o, const std::string& out_path) {
 /// One recording → one output. Prints the per-file summary unless `multi` or --quiet.
 /// Serialises the creation and removal of output files among jobs (their signal clean-up list).
 FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& sel,
-                  const std::optional<Calibration>& cal, const std::string& input, const std::string& out_path,
-                  bool multi, std::mutex& target_lock) {
+                  const std::optional<Calibration>& cal, const std::string& input,
+                  const std::string& out_path, bool multi, std::mutex& target_lock) {
   const auto t_start = std::chrono::steady_clock::now();
   FileResult res;
   res.input = input;
@@ -458,10 +461,11 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
     w.significant_digits.assign(sel.index.size(), precision);
     // t: with --precision N, or converted from ms/us/ns, 15 significant digits (123466 ms → 123.466,
     // where the exact double reads 123.46600000000001); flags: always the exact integer
-    if (sel.time_at != SIZE_MAX) w.significant_digits[sel.time_at] = (precision > 0 || !time_in_seconds) ? std::max(15, precision) : 0;
+    if (sel.time_at != SIZE_MAX)
+      w.significant_digits[sel.time_at] = (precision > 0 || !time_in_seconds) ? std::max(15, precision) : 0;
     if (sel.flags_at != SIZE_MAX) w.significant_digits[sel.flags_at] = 0;
-    sink = std::make_unique<TextSink>(
-        makeRowWriter(parseOutputFormat(lower(o.out.format)), target->stream(), sel.names, w, target->name()));
+    sink = std::make_unique<TextSink>(makeRowWriter(parseOutputFormat(lower(o.out.format)), target->stream(),
+                                                    sel.names, w, target->name()));
   }
   RowPipe pipe(*sink, sel, !live);
   if (live) stopLiveInputOnSignal();
@@ -555,7 +559,9 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
              src->hasMag() ? "9D" : "6D");
   if (interrupted != 0)
     fmt::print(stderr, "  interrupted by signal {} ({}): the rows up to then are written\n", interrupted,
-               interrupted == SIGINT ? "SIGINT" : interrupted == SIGTERM ? "SIGTERM" : "SIGHUP");
+               interrupted == SIGINT    ? "SIGINT"
+               : interrupted == SIGTERM ? "SIGTERM"
+                                        : "SIGHUP");
   fmt::print(stderr, "  samples read: {}, rows written: {}\n", n, written);
   if (rejected_rows == 0 && rejected == 0) {
     fmt::print(stderr, "  rejected: 0\n");
@@ -577,7 +583,8 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
   }
   if (ts.n_ > 0) {
     const double span = t_last - t_first;
-    fmt::print(stderr, "  time: {} to {} ({:.6g} s); rate: nominal {:.6g} Hz (median dt {}), mean {:.6g} Hz\n",
+    fmt::print(stderr,
+               "  time: {} to {} ({:.6g} s); rate: nominal {:.6g} Hz (median dt {}), mean {:.6g} Hz\n",
                fmtTime(t_first), fmtTime(t_last), span, 1.0 / ts.nominal_, fmtDt(ts.nominal_),
                static_cast<double>(ts.n_) / span);
     fmt::print(stderr, "  dt: min {}, mean {}, max {}\n", fmtDt(ts.min_),
@@ -588,7 +595,8 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
       std::string list;
       for (const auto& g : ts.first_gaps_) {
         if (!list.empty()) list.append("; ");
-        list.append(fmt::format("{} {} (t = {}, dt = {})", src->locationKind(), g.loc, fmtTime(g.t), fmtDt(g.dt)));
+        list.append(
+            fmt::format("{} {} (t = {}, dt = {})", src->locationKind(), g.loc, fmtTime(g.t), fmtDt(g.dt)));
       }
       fmt::print(stderr, "  gaps (dt > 10 periods): {}, largest {}, propagated with the real dt: {}{}\n",
                  ts.gaps_, fmtDt(ts.largest_gap_), list, ts.gaps_ > ts.first_gaps_.size() ? "; ..." : "");
@@ -635,7 +643,8 @@ std::vector<std::string> expandInputs(const std::vector<std::string>& inputs, bo
           found.push_back(e.path().string());
       }
       if (ec) throw IoError(in, "cannot list the folder: " + ec.message());
-      if (found.empty()) warn(fmt::format("{}: no recording (*.csv, *.h5, *.hdf5, ...) in this folder", in));
+      if (found.empty())
+        throw IoError(in, "is a directory without recordings (*.csv, *.txt, *.tsv, *.h5, *.hdf5, *.he5)");
       std::sort(found.begin(), found.end());
       files.insert(files.end(), found.begin(), found.end());
     } else {
@@ -659,10 +668,12 @@ void runMany(const RunOptions& o, const std::vector<std::string>& files) {
   for (const auto& f : files)
     if (f == "-") throw UsageError("'-' (stdin) can only be the only input of orient run");
   if (!o.out.path.empty()) {
-    if (o.out.path == "-") throw UsageError("-o -: several inputs need an output folder (-o DIR), not stdout");
+    if (o.out.path == "-")
+      throw UsageError("-o -: several inputs need an output folder (-o DIR), not stdout");
     std::error_code ec;
     if (fs::exists(o.out.path, ec) && !fs::is_directory(o.out.path, ec))
-      throw UsageError(fmt::format("-o {}: with several inputs -o names a folder (one output per input)", o.out.path));
+      throw UsageError(
+          fmt::format("-o {}: with several inputs -o names a folder (one output per input)", o.out.path));
     fs::create_directories(o.out.path, ec);
     if (ec) throw IoError(o.out.path, "cannot create the output folder: " + ec.message());
   }
@@ -673,9 +684,10 @@ void runMany(const RunOptions& o, const std::vector<std::string>& files) {
     const std::string key = fs::weakly_canonical(outs.back()).string();
     const auto [it, fresh] = seen.emplace(key, f);
     if (!fresh)
-      throw UsageError(fmt::format("{} and {} would both be written to {}: give them different names or "
-                                   "run them separately",
-                                   it->second, f, outs.back()));
+      throw UsageError(
+          fmt::format("{} and {} would both be written to {}: give them different names or "
+                      "run them separately",
+                      it->second, f, outs.back()));
   }
   const FilterConfig fc = resolveFilter(o.filter);
   const Selection sel = parseOutputColumns(o.output_columns);
@@ -699,8 +711,9 @@ void runMany(const RunOptions& o, const std::vector<std::string>& files) {
       }
     }
   };
-  const unsigned jobs = std::max(1u, std::min<unsigned>(o.jobs == 0 ? std::thread::hardware_concurrency() : o.jobs,
-                                                        static_cast<unsigned>(files.size())));
+  const unsigned jobs =
+      std::max(1u, std::min<unsigned>(o.jobs == 0 ? std::thread::hardware_concurrency() : o.jobs,
+                                      static_cast<unsigned>(files.size())));
   std::vector<std::thread> pool;
   for (unsigned j = 1; j < jobs; ++j) pool.emplace_back(work);
   work();
@@ -721,17 +734,19 @@ void runMany(const RunOptions& o, const std::vector<std::string>& files) {
     std::size_t w = 4;
     for (const auto& r : results) w = std::max(w, r.input.size());
     fmt::print(stderr, "orient run: {} inputs, {} jobs, {}\n", files.size(), jobs, filterName(fc.kind));
-    fmt::print(stderr, "  {:<{}}  {:>9}  {:>9}  {:>2}  {:>8}  {:>4}  {:>7}  {}\n", "input", w, "samples", "rows",
-               "", "rejected", "gaps", "time_s", "output");
+    fmt::print(stderr, "  {:<{}}  {:>9}  {:>9}  {:>2}  {:>8}  {:>4}  {:>7}  {}\n", "input", w, "samples",
+               "rows", "", "rejected", "gaps", "time_s", "output");
     for (const auto& r : results) {
       if (r.ok) {
-        fmt::print(stderr, "  {:<{}}  {:>9}  {:>9}  {:>2}  {:>8}  {:>4}  {:>7.3f}  {}\n", r.input, w, r.samples,
-                   r.written, r.nine_d ? "9D" : "6D", r.rejected_rows, r.gaps, r.seconds, r.output);
+        fmt::print(stderr, "  {:<{}}  {:>9}  {:>9}  {:>2}  {:>8}  {:>4}  {:>7.3f}  {}\n", r.input, w,
+                   r.samples, r.written, r.nine_d ? "9D" : "6D", r.rejected_rows, r.gaps, r.seconds,
+                   r.output);
       } else {
         fmt::print(stderr, "  {:<{}}  error (exit {}): {}\n", r.input, w, r.exit_code, r.error);
       }
     }
-    fmt::print(stderr, "  total: {} samples, {} rows in {:.3g} s ({:.3g} samples/s); {} of {} inputs failed\n",
+    fmt::print(stderr,
+               "  total: {} samples, {} rows in {:.3g} s ({:.3g} samples/s); {} of {} inputs failed\n",
                samples, rows, secs, static_cast<double>(samples) / secs, failed, files.size());
   }
   if (failed > 0) {
@@ -766,8 +781,7 @@ void runCommand(const RunOptions& o) {
 
 void registerRun(CLI::App& app) {
   auto o = std::make_shared<RunOptions>();
-  CLI::App* sub =
-      app.add_subcommand("run", "Run a filter over IMU recordings; one output row per input row");
+  CLI::App* sub = app.add_subcommand("run", "Run a filter over IMU recordings; one output row per input row");
   sub->add_option(
          "input", o->inputs,
          "Input(s): a CSV file (header t,gx,gy,gz,ax,ay,az[,mx,my,mz]), '-' for CSV on stdin, a FIFO or "

@@ -4,7 +4,8 @@
 # (written with h5py from the same CSV). Per round, interleaved: the filter alone on the samples in
 # memory (orient-filter-rate: update + every value of an output row, no parsing or writing), then
 # `orient run` CSV→CSV and HDF5→HDF5 (whole process: reading, filtering, formatting, writing). Each
-# figure is the best of RUNS rounds; the ratios are run rate / filter-only rate.
+# figure is the best of RUNS rounds, wall clock and CPU seconds (user + system: the figure to compare
+# when the machine is loaded); the ratios are run rate / filter-only rate.
 # Usage: bench/run_io.sh [BUILD_DIR] [RUNS]
 set -euo pipefail
 build=${1:-build}
@@ -26,26 +27,26 @@ with h5py.File(sys.argv[2], "w") as f:
 PY
 samples=$(($(wc -l < "$tmp/in.csv") - 1))
 echo "input: $samples samples; CSV $(stat -c %s "$tmp/in.csv") bytes, HDF5 $(stat -c %s "$tmp/in.h5") bytes; $(nproc) cores, load $(cut -d' ' -f1 /proc/loadavg)"
-secs() { # wall seconds of "$@"
-  local s e
-  s=$(date +%s.%N)
-  "$@" > /dev/null 2>&1
-  e=$(date +%s.%N)
-  awk -v s="$s" -v e="$e" 'BEGIN { printf "%.4f", e - s }'
+# wall and CPU (user + system) seconds of "$@", whole process
+timed() {
+  /usr/bin/time -f "%e %U %S" -o "$tmp/time" "$@" > /dev/null 2>&1
+  awk '{ printf "%.4f %.4f", $1, $2 + $3 }' "$tmp/time"
 }
-best_filter=1e9 best_csv=1e9 best_h5=1e9
+min() { awk -v a="$1" -v b="$2" 'BEGIN { print (b < a ? b : a) }'; }
+fw=1e9 fc=1e9 cw=1e9 cc=1e9 hw=1e9 hc=1e9
 for r in $(seq "$runs"); do
-  f=$("$rate" "$tmp/in.csv" 1 | sed -E 's/.*: ([0-9.]+) s,.*/\1/')
-  c=$(secs "$orient" run "$tmp/in.csv" -o "$tmp/out.csv")
-  h=$(secs "$orient" run "$tmp/in.h5" -o "$tmp/out.h5")
-  echo "round $r: filter only $f s, run CSV->CSV $c s, run HDF5->HDF5 $h s"
-  best_filter=$(awk -v a="$best_filter" -v b="$f" 'BEGIN { print (b < a ? b : a) }')
-  best_csv=$(awk -v a="$best_csv" -v b="$c" 'BEGIN { print (b < a ? b : a) }')
-  best_h5=$(awk -v a="$best_h5" -v b="$h" 'BEGIN { print (b < a ? b : a) }')
+  read -r f_wall f_cpu < <("$rate" "$tmp/in.csv" 1 | sed -E 's/.*wall ([0-9.]+) s.*cpu ([0-9.]+) s.*/\1 \2/')
+  read -r c_wall c_cpu < <(timed "$orient" run "$tmp/in.csv" -o "$tmp/out.csv")
+  read -r h_wall h_cpu < <(timed "$orient" run "$tmp/in.h5" -o "$tmp/out.h5")
+  echo "round $r (wall/cpu s): filter only $f_wall/$f_cpu, run CSV->CSV $c_wall/$c_cpu, run HDF5->HDF5 $h_wall/$h_cpu"
+  fw=$(min "$fw" "$f_wall") fc=$(min "$fc" "$f_cpu")
+  cw=$(min "$cw" "$c_wall") cc=$(min "$cc" "$c_cpu")
+  hw=$(min "$hw" "$h_wall") hc=$(min "$hc" "$h_cpu")
 done
-awk -v n="$samples" -v f="$best_filter" -v c="$best_csv" -v h="$best_h5" 'BEGIN {
-  printf "best of rounds      seconds   samples/s   of filter-only\n"
-  printf "filter only        %8.3f  %10.0f   100 %%\n", f, n / f
-  printf "run CSV->CSV       %8.3f  %10.0f   %.0f %%\n", c, n / c, 100 * f / c
-  printf "run HDF5->HDF5     %8.3f  %10.0f   %.0f %%\n", h, n / h, 100 * f / h
+awk -v n="$samples" -v fw="$fw" -v fc="$fc" -v cw="$cw" -v cc="$cc" -v hw="$hw" -v hc="$hc" 'BEGIN {
+  printf "best of rounds   wall s  samples/s  of filter   cpu s  samples/cpu-s  of filter\n"
+  printf "filter only     %7.3f %10.0f    100 %%  %7.3f %10.0f       100 %%\n", fw, n / fw, fc, n / fc
+  printf "run CSV->CSV    %7.3f %10.0f  %5.0f %%  %7.3f %10.0f     %5.0f %%\n", cw, n / cw, 100 * fw / cw, cc, n / cc, 100 * fc / cc
+  printf "run HDF5->HDF5  %7.3f %10.0f  %5.0f %%  %7.3f %10.0f     %5.0f %%\n", hw, n / hw, 100 * fw / hw, hc, n / hc, 100 * fc / hc
+  printf "(run: whole process with start-up and reading; a loaded machine inflates wall times, compare cpu)\n"
 }'

@@ -68,16 +68,16 @@ struct Hdf5EstimateWriter::Impl {
     Hdf5Dataset spec;
     std::size_t offset = 0;  // first value of the row
     hid_t id = H5I_INVALID_HID;
-    std::vector<double> f64;          // buffered rows (float datasets)
-    std::vector<std::uint32_t> u32;   // buffered rows (integer datasets)
+    std::vector<double> f64;         // buffered rows (float datasets)
+    std::vector<std::uint32_t> u32;  // buffered rows (integer datasets)
   };
   std::string path, name;
   hid_t file = H5I_INVALID_HID;
   std::vector<Set> sets;
   std::size_t width = 0;
-  std::size_t rows = 0;       // rows accepted
-  std::size_t buffered = 0;   // rows in the buffers
-  std::size_t on_disk = 0;    // rows written to the file
+  std::size_t rows = 0;      // rows accepted
+  std::size_t buffered = 0;  // rows in the buffers
+  std::size_t on_disk = 0;   // rows written to the file
 
   [[noreturn]] void fail(const std::string& what) const { throw IoError(name, "HDF5 output: " + what); }
 

@@ -135,8 +135,9 @@ TEST(CliBadInput, MissingFile) {
   expectContains(r.err, "does_not_exist.csv: no such file");
 }
 
-TEST(CliBadInput, Directory) {
-  const Result r = run("run " + kFix);
+TEST(CliBadInput, Directory) {  // a folder is read as its recordings (test_cli_run.cpp); here it has none
+  fs::create_directories(tmpDir() / "empty_dir");
+  const Result r = run("run " + q(tmpDir() / "empty_dir"));
   EXPECT_EQ(r.rc, 4);
   expectContains(r.err, "is a directory");
 }

@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -16,10 +17,13 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
+
+#include "orient/io.hpp"
 
 namespace fs = std::filesystem;
 
@@ -191,6 +195,31 @@ H5Data readDataset(const fs::path& file, const char* name) {
 
 // ---- columns and precision ------------------------------------------------------------------------
 
+TEST(RowWriterDigits, SignificantDigitsAreExactlyThoseOfToCharsGeneral) {
+  // the writer's fast path (scaling + integer print) must give to_chars' (printf %.Ng) text
+  std::mt19937_64 g(11);
+  std::uniform_real_distribution<double> decade(-25, 25), u(-1, 1);
+  std::ostringstream out;
+  orient::WriteOptions w;
+  w.write_header = false;
+  std::string want;
+  for (int n = 1; n <= 17; ++n) {
+    w.significant_digits = {n};
+    orient::CsvEstimateWriter csv(out, {"x"}, w);
+    for (int i = 0; i < 20000; ++i) {
+      double x = u(g) * std::pow(10.0, decade(g));
+      if (i % 5 == 0) x = std::round(x * 1e4) / 1e4;                         // short decimals
+      if (i % 7 == 0) x = (i % 2 ? 0.5 : 9.5) * std::pow(10.0, i % 13 - 6);  // ties and round-ups
+      if (i % 101 == 0) x = i % 2 ? 0.0 : -0.0;
+      csv.writeRow(std::vector<double>{x});
+      char b[64];
+      const auto r = std::to_chars(b, b + sizeof b, x, std::chars_format::general, n);
+      want.append(b, r.ptr).append("\n");
+    }
+  }
+  EXPECT_EQ(out.str(), want);
+}
+
 TEST(CliRunColumns, SelectionWritesThoseColumnsWithTheSameValues) {
   const auto full = lines(sim9Full());
   const Result r = run("run " + q(sim9()) + " -q --output-columns t,quat,bias_gyr,yaw_deg,flags");
@@ -202,8 +231,10 @@ TEST(CliRunColumns, SelectionWritesThoseColumnsWithTheSameValues) {
     const auto a = split(full[i]);
     const auto b = split(sel[i]);
     ASSERT_EQ(b.size(), 10u);
-    const std::vector<std::string> names = {"t", "qw", "qx", "qy", "qz", "bgx", "bgy", "bgz", "yaw_deg", "flags"};
-    for (std::size_t k = 0; k < names.size(); ++k) EXPECT_EQ(b[k], a[columnOf(full[0], names[k])]) << names[k];
+    const std::vector<std::string> names = {"t",   "qw",  "qx",  "qy",      "qz",
+                                            "bgx", "bgy", "bgz", "yaw_deg", "flags"};
+    for (std::size_t k = 0; k < names.size(); ++k)
+      EXPECT_EQ(b[k], a[columnOf(full[0], names[k])]) << names[k];
   }
 }
 
@@ -235,7 +266,8 @@ TEST(CliRunPrecision, SignificantDigitsCloseToExactAndSmaller) {
         continue;
       }
       const double x = std::strtod(a[k].c_str(), nullptr), y = std::strtod(b[k].c_str(), nullptr);
-      EXPECT_LE(std::fabs(x - y), 5e-6 * std::fabs(x) + 1e-300) << "column " << k << ": " << a[k] << " vs " << b[k];
+      EXPECT_LE(std::fabs(x - y), 5e-6 * std::fabs(x) + 1e-300)
+          << "column " << k << ": " << a[k] << " vs " << b[k];
       std::size_t digits = 0;  // significant digits: those after the leading zeros
       bool leading = true;
       for (char c : b[k].substr(0, b[k].find('e'))) {
@@ -303,9 +335,15 @@ TEST(CliRunHdf5, OneDatasetPerQuantityWithUnitsAndTheCsvValues) {
     const char* unit;
     const char* first_column;
   };
-  const Want wants[] = {{"t", 1, "s", "t"},          {"quat", 4, "1", "qw"},         {"euler_deg", 3, "deg", "roll_deg"},
-                        {"rate", 3, "rad/s", "wx"},  {"lin_acc", 3, "m/s^2", "lax"}, {"bias_gyr", 3, "rad/s", "bgx"},
-                        {"bias_acc", 3, "m/s^2", "bax"}, {"bias_mag", 3, "uT", "bmx"}, {"flags", 1, "1", "flags"}};
+  const Want wants[] = {{"t", 1, "s", "t"},
+                        {"quat", 4, "1", "qw"},
+                        {"euler_deg", 3, "deg", "roll_deg"},
+                        {"rate", 3, "rad/s", "wx"},
+                        {"lin_acc", 3, "m/s^2", "lax"},
+                        {"bias_gyr", 3, "rad/s", "bgx"},
+                        {"bias_acc", 3, "m/s^2", "bax"},
+                        {"bias_mag", 3, "uT", "bmx"},
+                        {"flags", 1, "1", "flags"}};
   for (const auto& w : wants) {
     const H5Data d = readDataset(h5, w.name);
     ASSERT_EQ(d.dims.size(), w.width == 1 ? 1u : 2u) << w.name;
@@ -334,7 +372,8 @@ TEST(CliRunHdf5, OneDatasetPerQuantityWithUnitsAndTheCsvValues) {
 
 TEST(CliRunHdf5, SelectedColumnsAndBroadInput) {
   const fs::path h5 = tmpDir() / "tiny_est.hdf5";
-  const Result r = run("run " + q(kFix + "tiny_broad.hdf5") + " -q --output-columns quat,yaw_deg -o " + q(h5));
+  const Result r =
+      run("run " + q(kFix + "tiny_broad.hdf5") + " -q --output-columns quat,yaw_deg -o " + q(h5));
   ASSERT_EQ(r.rc, 0) << r.err;
   const H5Data quat = readDataset(h5, "quat");
   const H5Data yaw = readDataset(h5, "yaw_deg");
