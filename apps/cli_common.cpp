@@ -1,8 +1,8 @@
 // orient CLI — shared option handling (see cli_common.hpp).
 #include "cli_common.hpp"
 
-#include <fmt/core.h>
 #include <fcntl.h>
+#include <fmt/core.h>
 #include <unistd.h>
 
 #include <algorithm>

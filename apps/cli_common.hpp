@@ -172,7 +172,8 @@ void stopLiveInputOnSignal();
 /// The signal number caught since stopLiveInputOnSignal() (0 = none).
 int liveInputSignal();
 /// Open `path` ("-" = CSV on stdin; any other file that is not a regular file, e.g. a FIFO or
-/// /dev/fd/N, is read once as a live stream like stdin; HDF5 recognised by extension .h5/.hdf5/.he5 or its signature).
+/// /dev/fd/N, is read once as a live stream like stdin; HDF5 recognised by extension .h5/.hdf5/.he5 or its
+/// signature).
 std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOptions& o);
 /// True when the file starts with the HDF5 signature.
 bool hasHdf5Signature(const std::string& path);
