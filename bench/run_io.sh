@@ -30,7 +30,7 @@ echo "input: $samples samples; CSV $(stat -c %s "$tmp/in.csv") bytes, HDF5 $(sta
 # wall and CPU (user + system) seconds of "$@", whole process
 timed() {
   /usr/bin/time -f "%e %U %S" -o "$tmp/time" "$@" > /dev/null 2>&1
-  awk '{ printf "%.4f %.4f", $1, $2 + $3 }' "$tmp/time"
+  awk '{ printf "%.4f %.4f\n", $1, $2 + $3 }' "$tmp/time"
 }
 min() { awk -v a="$1" -v b="$2" 'BEGIN { print (b < a ? b : a) }'; }
 fw=1e9 fc=1e9 cw=1e9 cc=1e9 hw=1e9 hc=1e9
