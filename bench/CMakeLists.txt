@@ -4,3 +4,6 @@
 add_executable(orient-bench bench_filters.cpp)
 target_link_libraries(orient-bench PRIVATE orient::orient orient_warnings benchmark::benchmark)
 target_compile_definitions(orient-bench PRIVATE ORIENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# orient-filter-rate: filter-only samples/s on a recording in memory (the yardstick of bench/run_io.sh).
+add_executable(orient-filter-rate filter_rate.cpp)
+target_link_libraries(orient-filter-rate PRIVATE orient::orient orient_warnings)
