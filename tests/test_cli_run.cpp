@@ -226,13 +226,13 @@ TEST(CliRunColumns, SelectionWritesThoseColumnsWithTheSameValues) {
   ASSERT_EQ(r.rc, 0) << r.err;
   const auto sel = lines(r.out);
   ASSERT_EQ(sel.size(), full.size());
-  EXPECT_EQ(sel[0], "t,qw,qx,qy,qz,bgx,bgy,bgz,yaw_deg,flags");
+  EXPECT_EQ(sel[0], "t,qw,qx,qy,qz,bias_gyr_x_rad_s,bias_gyr_y_rad_s,bias_gyr_z_rad_s,yaw_deg,flags");
   for (std::size_t i = 1; i < full.size(); i += 97) {
     const auto a = split(full[i]);
     const auto b = split(sel[i]);
     ASSERT_EQ(b.size(), 10u);
     const std::vector<std::string> names = {"t",   "qw",  "qx",  "qy",      "qz",
-                                            "bgx", "bgy", "bgz", "yaw_deg", "flags"};
+                                            "bias_gyr_x_rad_s", "bias_gyr_y_rad_s", "bias_gyr_z_rad_s", "yaw_deg", "flags"};
     for (std::size_t k = 0; k < names.size(); ++k)
       EXPECT_EQ(b[k], a[columnOf(full[0], names[k])]) << names[k];
   }
@@ -338,11 +338,11 @@ TEST(CliRunHdf5, OneDatasetPerQuantityWithUnitsAndTheCsvValues) {
   const Want wants[] = {{"t", 1, "s", "t"},
                         {"quat", 4, "1", "qw"},
                         {"euler_deg", 3, "deg", "roll_deg"},
-                        {"rate", 3, "rad/s", "wx"},
-                        {"lin_acc", 3, "m/s^2", "lax"},
-                        {"bias_gyr", 3, "rad/s", "bgx"},
-                        {"bias_acc", 3, "m/s^2", "bax"},
-                        {"bias_mag", 3, "uT", "bmx"},
+                        {"rate", 3, "rad/s", "rate_x_rad_s"},
+                        {"lin_acc", 3, "m/s^2", "lin_acc_x_m_s2"},
+                        {"bias_gyr", 3, "rad/s", "bias_gyr_x_rad_s"},
+                        {"bias_acc", 3, "m/s^2", "bias_acc_x_m_s2"},
+                        {"bias_mag", 3, "uT", "bias_mag_x_uT"},
                         {"flags", 1, "1", "flags"}};
   for (const auto& w : wants) {
     const H5Data d = readDataset(h5, w.name);

@@ -44,7 +44,8 @@ std::vector<std::string> declaredFields(const std::string& header, const std::st
   const std::regex field(R"(^\s*(double|bool|Frame)\s+(\w+)\s*=)");
   while (std::getline(in, line)) {
     if (!inside) {
-      inside = line.find("struct " + struct_name + " {") != std::string::npos;
+      inside = line.find("struct " + struct_name + " {") != std::string::npos ||
+               line.find("struct ORIENT_API " + struct_name + " {") != std::string::npos;
       continue;
     }
     if (line.rfind("};", 0) == 0) break;

@@ -124,7 +124,7 @@ struct ORIENT_API Ekf21Params {
 
 /// The initial still-window search (§3.8): sums over the current candidate window.
 template <typename T>
-struct Ekf21InitWindow {
+struct ORIENT_API Ekf21InitWindow {
   T time = T(0);      ///< s since the first sample
   T win_time = T(0);  ///< s, duration of the current still candidate window
   Vec3<T> gyr = Vec3<T>::Zero(), acc = Vec3<T>::Zero(), mag = Vec3<T>::Zero();  ///< sums
@@ -139,7 +139,7 @@ struct Ekf21InitWindow {
 /// The magnetometer gate: how long the field has been off (or back on) its reference, and the
 /// low-passed field used when a lasting change becomes the new reference.
 template <typename T>
-struct Ekf21MagGate {
+struct ORIENT_API Ekf21MagGate {
   T bad_time = T(0);          ///< s the field has been off its reference without interruption
   T ok_time = T(1e9);         ///< s since the field was last off its reference
   T lp_norm = T(0);           ///< low-passed |m - x_m| (1 s), for re-acceptance
@@ -149,7 +149,7 @@ struct Ekf21MagGate {
 
 /// Rest detection and the low-passed samples its tests (and the initial window's) use.
 template <typename T>
-struct Ekf21RestDetector {
+struct ORIENT_API Ekf21RestDetector {
   T time = T(0);                                                 ///< s still without interruption
   Vec3<T> acc_ref = Vec3<T>::Zero(), mag_ref = Vec3<T>::Zero();  ///< low-passed f, m at the rest's start
   Vec3<T> lp_gyr = Vec3<T>::Zero(), lp_acc = Vec3<T>::Zero(), lp_mag = Vec3<T>::Zero();  ///< rest_filter_tau

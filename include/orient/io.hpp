@@ -334,7 +334,7 @@ class ORIENT_API JsonLinesWriter : public RowWriter {
 };
 
 /// One dataset of an Hdf5EstimateWriter: `columns.size()` consecutive values of each row.
-struct Hdf5Dataset {
+struct ORIENT_API Hdf5Dataset {
   std::string name;                  ///< dataset name at the file's root (e.g. "quat")
   std::vector<std::string> columns;  ///< column names; stored as the attribute "columns" (comma-separated)
   std::string unit;                  ///< stored as the attribute "unit" (e.g. "rad/s", "1" for none)
@@ -346,7 +346,7 @@ struct Hdf5Dataset {
 /// every dataset and `file_attributes` on the root group. Memory is bounded by one chunk per dataset.
 /// The HDF5 library is used under one process-wide lock, so writers in several threads are safe.
 /// Errors throw IoError naming the file.
-class Hdf5EstimateWriter {
+class ORIENT_API Hdf5EstimateWriter {
  public:
   /// Create (truncate) `path`. @param name display name for messages (defaults to path).
   Hdf5EstimateWriter(const std::string& path, std::vector<Hdf5Dataset> datasets,
