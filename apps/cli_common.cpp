@@ -169,7 +169,8 @@ FilterConfig resolveFilter(const FilterOptions& o) {
   };
   switch (c.kind) {
     case FilterKind::Ekf21:
-      apply(c.ekf21);
+      if (!o.params_file.empty()) applyParamsJson(c.ekf21, o.params_file);
+      for (const auto& s : o.sets) applyFilterAssignment(c.ekf21, c.paper21, s);
       break;
     case FilterKind::Madgwick:
       apply(c.madgwick);
@@ -196,8 +197,13 @@ const std::vector<std::string>& estimateColumns() {
 Estimator::Estimator(const FilterConfig& cfg) : cfg_(cfg) {
   switch (cfg_.kind) {
     case FilterKind::Ekf21:
-      ekf_ = std::make_unique<Ekf21d>(cfg_.ekf21);
-      if (cfg_.q0) ekf_->setInitialOrientation(*cfg_.q0);
+      if (cfg_.ekf21.model == Ekf21Model::Paper21) {
+        paper21_ = std::make_unique<Paper21d>(cfg_.ekf21, cfg_.paper21);
+        if (cfg_.q0) paper21_->setInitialOrientation(*cfg_.q0);
+      } else {
+        ekf_ = std::make_unique<Ekf21d>(cfg_.ekf21);
+        if (cfg_.q0) ekf_->setInitialOrientation(*cfg_.q0);
+      }
       break;
     case FilterKind::Madgwick:
       madgwick_ = std::make_unique<Madgwick<double>>(cfg_.madgwick);
@@ -215,6 +221,9 @@ std::uint32_t Estimator::update(const ImuSample& s, double dt) {
   if (ekf_) {
     flags = s.has_mag ? ekf_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
                       : ekf_->update(s.gyr_body, s.acc_body, dt);
+  } else if (paper21_) {
+    flags = s.has_mag ? paper21_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
+                      : paper21_->update(s.gyr_body, s.acc_body, dt);
   } else {
     const bool finite =
         s.gyr_body.allFinite() && s.acc_body.allFinite() && (!s.has_mag || s.mag_body.allFinite());
@@ -243,6 +252,7 @@ std::uint32_t Estimator::update(const ImuSample& s, double dt) {
 std::uint32_t Estimator::skip(bool has_mag) {
   std::uint32_t f = kFlagRejected | (has_mag ? 0u : std::uint32_t(kFlagNoMag));
   if (ekf_ && !ekf_->getState().init_done) f |= kFlagInitialising;
+  if (paper21_ && !paper21_->getState().init_done) f |= kFlagInitialising;
   last_flags_ = f;
   return f;
 }
@@ -253,6 +263,9 @@ void Estimator::fillRow(std::span<double, kNumEstimateColumns> row, std::uint32_
   if (ekf_) {
     q = ekf_->quaternion();
     rpy = ekf_->eulerRad();
+  } else if (paper21_) {
+    q = paper21_->quaternion();
+    rpy = paper21_->eulerRad();
   } else {
     const Quat<double> q_enu = madgwick_ ? madgwick_->quaternion() : mahony_->quaternion();
     q = canonical(cfg_.frame == Frame::NED ? enuToNed(q_enu) : q_enu);
@@ -277,6 +290,14 @@ void Estimator::fillRow(std::span<double, kNumEstimateColumns> row, std::uint32_
     put(17, ekf_->gyrBias());
     put(20, ekf_->accBias());
     put(23, no_mag ? nan3 : ekf_->magBias());
+  } else if (paper21_) {
+    const bool no_mag = (paper21_->flags() & kFlagNoMag) != 0;
+    put(8, paper21_->rate());
+    put(11, paper21_->linAcc());
+    put(14, no_mag ? nan3 : paper21_->field());
+    put(17, paper21_->gyrBias());
+    put(20, paper21_->accBias());
+    put(23, no_mag ? nan3 : paper21_->magBias());
   } else if (mahony_) {
     put(8, last_gyr_ - mahony_->gyrBias());
     put(11, nan3);

@@ -84,6 +84,7 @@ void addFilterOptions(CLI::App& app, FilterOptions& o);
 struct FilterConfig {
   FilterKind kind = FilterKind::Ekf21;
   Ekf21Params ekf21;
+  Paper21Params paper21;  ///< the p21_* parameters (ekf21.model == Paper21)
   MadgwickParams madgwick;
   MahonyParams mahony;
   Frame frame = Frame::ENU;
@@ -114,6 +115,7 @@ class Estimator {
  private:
   FilterConfig cfg_;
   std::unique_ptr<Ekf21d> ekf_;
+  std::unique_ptr<Paper21d> paper21_;
   std::unique_ptr<Madgwick<double>> madgwick_;
   std::unique_ptr<Mahony<double>> mahony_;
   Vec3<double> last_gyr_ = Vec3<double>::Zero();

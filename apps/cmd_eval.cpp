@@ -42,6 +42,7 @@ orient::FilterConfig toLibConfig(const FilterConfig& c, bool no_mag) {
   orient::FilterConfig r;
   r.kind = c.kind;
   r.ekf = c.ekf21;
+  r.paper21 = c.paper21;
   r.madgwick = c.madgwick;
   r.mahony = c.mahony;
   r.use_mag = !no_mag;

@@ -16,6 +16,7 @@ add_library(orient SHARED
   params_io.cpp
   evaluate.cpp
   report.cpp
+  paper21.cpp
   # [sources: add new library sources above this line]
 )
 add_library(orient::orient ALIAS orient)
@@ -34,4 +35,4 @@ target_compile_features(orient PUBLIC cxx_std_20)
 # g++ keeps some std::sqrt as calls into libm (to set errno for a negative argument) instead of
 # one sqrtsd, on the chain of dependent operations from one sample to the next. The IEEE results
 # are the same.
-set_source_files_properties(ekf21.cpp madgwick.cpp mahony.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
+set_source_files_properties(ekf21.cpp paper21.cpp madgwick.cpp mahony.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

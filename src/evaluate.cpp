@@ -103,8 +103,13 @@ std::vector<Quat<double>> runFilter(const FilterConfig& config, const BroadTrial
     case FilterKind::Ekf21: {
       Ekf21Params p = config.ekf;
       p.frame = Frame::ENU;
-      Ekf21d f(p);
-      run(f);
+      if (p.model == Ekf21Model::Paper21) {
+        Paper21d f(p, config.paper21);
+        run(f);
+      } else {
+        Ekf21d f(p);
+        run(f);
+      }
       break;
     }
     case FilterKind::Madgwick: {

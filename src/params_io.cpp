@@ -123,8 +123,32 @@ std::vector<ParamInfo> makeEkf21Table() {
                 ParamKind::Frame, false,
                 [](const P& p) -> double { return p.frame == Frame::NED ? 1.0 : 0.0; },
                 [](P& p, double v) { p.frame = (v != 0.0) ? Frame::NED : Frame::ENU; }},
+      ParamInfo{"model", "",
+                "filter model: \"compact\" (Ekf21, 14-state covariance) or \"paper21\" (Paper21, the full "
+                "21-state model; its own noise parameters are the p21_* ones)",
+                0.0, 1.0, ParamKind::Model, false,
+                [](const P& p) -> double { return p.model == Ekf21Model::Paper21 ? 1.0 : 0.0; },
+                [](P& p, double v) { p.model = (v != 0.0) ? Ekf21Model::Paper21 : Ekf21Model::Compact; }},
   };
   return t;
+}
+
+std::vector<ParamInfoT<Paper21Params>> makePaper21Table() {
+  using P = Paper21Params;
+  return {
+      ORIENT_PARAM_D(P, p21_gyr_noise, "rad/s/√Hz", 1e-9, 100.0, "paper21: gyroscope white noise density v_g"),
+      ORIENT_PARAM_D(P, p21_rate_noise, "rad/s²/√Hz", 1e-9, 1e6,
+                     "paper21: density of the angular acceleration driving the rate state ω"),
+      ORIENT_PARAM_D(P, p21_acc_noise, "m/s²/√Hz", 1e-9, 1000.0, "paper21: accelerometer white noise density v_a"),
+      ORIENT_PARAM_D(P, p21_lin_acc_sigma, "m/s²", 0.0, 1000.0,
+                     "paper21: stationary std of the earth-frame linear acceleration a (Gauss–Markov)"),
+      ORIENT_PARAM_D(P, p21_lin_acc_tau, "s", 0.0, 1e6,
+                     "paper21: correlation time of a (1/λ); 0 = random walk of density p21_lin_acc_sigma"),
+      ORIENT_PARAM_D(P, p21_mag_noise, "µT/√Hz", 1e-9, 1e4, "paper21: magnetometer white noise density v_m"),
+      ORIENT_PARAM_D(P, p21_field_rw, "µT/√s", 0.0, 1e3, "paper21: random walk of the earth field state m"),
+      ORIENT_PARAM_B(P, p21_rate_inflation,
+                     "paper21: second step on the gyroscope inflates the prior of ω (state side)"),
+  };
 }
 
 std::vector<ParamInfoT<MadgwickParams>> makeMadgwickTable() {
@@ -204,6 +228,7 @@ void checkedSet(P& p, const ParamInfoT<P>& info, double v) {
       break;
     case ParamKind::Bool:
     case ParamKind::Frame:
+    case ParamKind::Model:
       if (v != 0.0 && v != 1.0) {
         std::string msg = "parameter '";
         msg.append(info.name).append("' = ").append(formatDouble(v)).append(": expected 0 or 1");
@@ -233,6 +258,14 @@ double parseValue(const ParamInfoT<P>& info, std::string_view text) {
       {
         std::string msg = "parameter '";
         msg.append(info.name).append("': '").append(s).append("' is not a frame; expected enu or ned");
+        throw UsageError(msg);
+      }
+    case ParamKind::Model:
+      if (l == "compact") return 0.0;
+      if (l == "paper21") return 1.0;
+      {
+        std::string msg = "parameter '";
+        msg.append(info.name).append("': '").append(s).append("' is not a model; expected compact or paper21");
         throw UsageError(msg);
       }
     case ParamKind::Double:
@@ -266,6 +299,8 @@ nlohmann::ordered_json valueJson(const ParamInfoT<P>& info, const P& p) {
       return v != 0.0;
     case ParamKind::Frame:
       return v != 0.0 ? "ned" : "enu";
+    case ParamKind::Model:
+      return v != 0.0 ? "paper21" : "compact";
     case ParamKind::Double:
       break;
   }
@@ -302,6 +337,10 @@ const std::vector<ParamInfoT<MahonyParams>>& mahonyParamTable() {
   static const std::vector<ParamInfoT<MahonyParams>> table = makeMahonyTable();
   return table;
 }
+const std::vector<ParamInfoT<Paper21Params>>& paper21ParamTable() {
+  static const std::vector<ParamInfoT<Paper21Params>> table = makePaper21Table();
+  return table;
+}
 
 template <typename P>
 const std::vector<ParamInfoT<P>>& paramTable() {
@@ -309,6 +348,8 @@ const std::vector<ParamInfoT<P>>& paramTable() {
     return ekf21ParamTable();
   } else if constexpr (std::is_same_v<P, MadgwickParams>) {
     return madgwickParamTable();
+  } else if constexpr (std::is_same_v<P, Paper21Params>) {
+    return paper21ParamTable();
   } else {
     static_assert(std::is_same_v<P, MahonyParams>, "no parameter table for this type");
     return mahonyParamTable();
@@ -339,6 +380,19 @@ void setParam(MadgwickParams& p, std::string_view name, std::string_view value) 
 void setParam(MahonyParams& p, std::string_view name, std::string_view value) {
   setParamImpl(p, name, value);
 }
+void setParam(Paper21Params& p, std::string_view name, std::string_view value) {
+  setParamImpl(p, name, value);
+}
+
+void applyFilterAssignment(Ekf21Params& p, Paper21Params& p21, std::string_view assignment) {
+  const auto eq = assignment.find('=');
+  const std::string_view name = trim(assignment.substr(0, eq == std::string_view::npos ? 0 : eq));
+  if (eq != std::string_view::npos && name.starts_with("p21_")) {
+    applyParamAssignment(p21, assignment);
+  } else {
+    applyParamAssignment(p, assignment);
+  }
+}
 
 template <typename P>
 void setParamValue(P& p, std::string_view name, double value) {
@@ -354,6 +408,8 @@ std::string getParamString(const P& p, std::string_view name) {
       return v != 0.0 ? "true" : "false";
     case ParamKind::Frame:
       return v != 0.0 ? "ned" : "enu";
+    case ParamKind::Model:
+      return v != 0.0 ? "paper21" : "compact";
     case ParamKind::Double:
       break;
   }
@@ -410,6 +466,9 @@ void applyParamsJsonText(P& p, std::string_view json_text, std::string_view disp
         v = value.template get<bool>() ? 1.0 : 0.0;
       } else if (value.is_number()) {
         if (info->kind == ParamKind::Frame) throw UsageError(paramMsg(key, "': expected \"enu\" or \"ned\""));
+        if (info->kind == ParamKind::Model) {
+          throw UsageError(paramMsg(key, "': expected \"compact\" or \"paper21\""));
+        }
         v = value.template get<double>();
       } else if (value.is_string()) {
         v = parseValue(*info, value.template get<std::string>());
@@ -446,6 +505,7 @@ P loadParamsJson(const std::string& path) {
 std::string paramsToJson(const Ekf21Params& p) { return toJsonImpl(p); }
 std::string paramsToJson(const MadgwickParams& p) { return toJsonImpl(p); }
 std::string paramsToJson(const MahonyParams& p) { return toJsonImpl(p); }
+std::string paramsToJson(const Paper21Params& p) { return toJsonImpl(p); }
 
 template <typename P>
 std::string paramsToAnnotatedJson(const P& p) {
@@ -461,6 +521,9 @@ std::string paramsToAnnotatedJson(const P& p) {
       if (info.nan_allowed) e["nan_means"] = "estimate";
     } else if (info.kind == ParamKind::Bool) {
       e["type"] = "bool";
+    } else if (info.kind == ParamKind::Model) {
+      e["type"] = "model";
+      e["choices"] = {"compact", "paper21"};
     } else {
       e["type"] = "frame";
       e["choices"] = {"enu", "ned"};
@@ -487,6 +550,7 @@ std::string paramsToAnnotatedJson(const P& p) {
 ORIENT_INSTANTIATE(Ekf21Params)
 ORIENT_INSTANTIATE(MadgwickParams)
 ORIENT_INSTANTIATE(MahonyParams)
+ORIENT_INSTANTIATE(Paper21Params)
 #undef ORIENT_INSTANTIATE
 
 }  // namespace orient

@@ -53,4 +53,5 @@ foreach(prog test_ekf21_reference test_no_alloc test_kernels)
   add_test(NAME ${prog}.PortablePath COMMAND ${prog})
   set_tests_properties(${prog}.PortablePath PROPERTIES ENVIRONMENT ORIENT_SIMD=generic)
 endforeach()
+orient_add_test(test_paper21 test_paper21.cpp)
 # [tests: add new test executables above this line]

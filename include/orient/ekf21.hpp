@@ -43,10 +43,15 @@ enum Flag : std::uint32_t {
   kFlagAccInflated = 1u << 11,   ///< accelerometer innovation covariance inflated (second step)
 };
 
+/// The filter model Ekf21Params selects where a filter is created from them (evaluate.hpp, the CLI,
+/// Python): the compact filter of this header, or the full 21-state Paper21 (orient/paper21.hpp).
+enum class Ekf21Model { Compact, Paper21 };
+
 /// Every tunable of Ekf21, in SI units (rad, s, m/s², µT). Densities are "per √Hz": a white noise
 /// of density N sampled with period T has per-sample variance N²/T, so the filter behaves the same at
 /// every sampling rate. Defaults: see docs/ekf21.md (and docs/accuracy.md for how they were chosen).
 struct Ekf21Params {
+  Ekf21Model model = Ekf21Model::Compact;  ///< "compact" (Ekf21) or "paper21" (Paper21); Ekf21 ignores it
   // --- gyroscope, eq. (4), (21), (22) ---
   double gyr_noise =
       0.01;  ///< rad/s/√Hz: gyroscope white noise plus unmodelled scale errors (tuned, docs/accuracy.md)

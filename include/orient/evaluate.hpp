@@ -22,6 +22,7 @@
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
 #include "orient/metrics.hpp"
+#include "orient/paper21.hpp"
 
 namespace orient {
 
@@ -37,6 +38,7 @@ enum class FilterKind { Ekf21, Madgwick, Mahony };
 struct FilterConfig {
   FilterKind kind = FilterKind::Ekf21;  ///< filter to run
   Ekf21Params ekf;                      ///< Ekf21 parameters (frame is forced to ENU for scoring)
+  Paper21Params paper21;                ///< the p21_* parameters, used when ekf.model is Paper21
   MadgwickParams madgwick;              ///< Madgwick parameters
   MahonyParams mahony;                  ///< Mahony parameters
   bool use_mag = true;                  ///< false: 6D (gyroscope + accelerometer only)

@@ -22,6 +22,7 @@
 #include "orient/ekf21.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
+#include "orient/paper21.hpp"
 
 namespace orient {
 
@@ -30,6 +31,7 @@ enum class ParamKind {
   Double,  ///< a double, range-checked against [min, max]
   Bool,    ///< a bool (0 / 1 as double)
   Frame,   ///< orient::Frame (0 = ENU, 1 = NED as double; "enu" / "ned" as text)
+  Model,   ///< orient::Ekf21Model (0 = compact, 1 = paper21 as double; "compact" / "paper21" as text)
 };
 
 /// One field of a parameter struct P.
@@ -56,7 +58,9 @@ using ParamInfo = ParamInfoT<Ekf21Params>;
 /// Every field of MahonyParams.
 [[nodiscard]] const std::vector<ParamInfoT<MahonyParams>>& mahonyParamTable();
 
-/// The table of P (one of Ekf21Params, MadgwickParams, MahonyParams).
+/// Every field of Paper21Params (the p21_* parameters of model=paper21).
+[[nodiscard]] const std::vector<ParamInfoT<Paper21Params>>& paper21ParamTable();
+/// The table of P (one of Ekf21Params, MadgwickParams, MahonyParams, Paper21Params).
 template <typename P>
 [[nodiscard]] const std::vector<ParamInfoT<P>>& paramTable();
 
@@ -73,6 +77,9 @@ template <typename P>
 void setParam(Ekf21Params& p, std::string_view name, std::string_view value);
 void setParam(MadgwickParams& p, std::string_view name, std::string_view value);
 void setParam(MahonyParams& p, std::string_view name, std::string_view value);
+void setParam(Paper21Params& p, std::string_view name, std::string_view value);
+/// "name=value" for the Ekf21 family: a p21_* name goes to `p21`, any other to `p`.
+void applyFilterAssignment(Ekf21Params& p, Paper21Params& p21, std::string_view assignment);
 
 /// Set a field from a double (bool: 0/1, frame: 0/1), range-checked. Throws UsageError as setParam.
 template <typename P>
@@ -104,6 +111,7 @@ void applyParamsJsonText(P& p, std::string_view json_text, std::string_view disp
 [[nodiscard]] std::string paramsToJson(const Ekf21Params& p);
 [[nodiscard]] std::string paramsToJson(const MadgwickParams& p);
 [[nodiscard]] std::string paramsToJson(const MahonyParams& p);
+[[nodiscard]] std::string paramsToJson(const Paper21Params& p);
 
 /// Annotated JSON {"name": {"value": v, "unit": u, "description": d, "min": a, "max": b}, ...}
 /// (min/max only for Double fields; an infinite bound as null; "nan_means": "estimate" where NaN is valid).
