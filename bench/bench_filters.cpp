@@ -21,6 +21,7 @@
 #include "orient/ekf21.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
+#include "orient/paper21.hpp"
 #include "orient/simulate.hpp"
 
 namespace {
@@ -159,3 +160,7 @@ BENCHMARK(BM_Baseline9d<Mahony<double>, double>)->Name("mahony/update9d/double")
 BENCHMARK(BM_Ekf21Batch<double>)->Name("ekf21/batch/double")->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();
+
+// The full 21-state model (Paper21, model=paper21) through the same per-sample loop.
+BENCHMARK(BM_Baseline9d<Paper21<double>, double>)->Name("ekf21/paper21/update9d/double");
+BENCHMARK(BM_Baseline9d<Paper21<float>, float>)->Name("ekf21/paper21/update9d/float");

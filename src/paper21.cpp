@@ -394,7 +394,10 @@ std::uint32_t Paper21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* 
   if (mag_usable && s_.field_earth.squaredNorm() > T(0)) {
     const Mat3<T> Rq = s_.q_earth_body.toRotationMatrix();
     const Mat3<T> Rt = c_.gamma_scale * Rq.transpose();
-    const Mat3<T> He = Rt * skew(s_.field_earth);
+    Mat3<T> He = Rt * skew(s_.field_earth);
+    // Ekf21Params::mag_heading_only (an addition beyond the paper): η is in the earth frame, so
+    // dropping its x, y columns keeps the field from tilting the estimate.
+    if (p_.mag_heading_only) He.template leftCols<2>().setZero();
     const Vec3T eps = m - (Rt * s_.field_earth + s_.bias_mag);
     const Mat213 C = P.template middleCols<3>(kEta) * He.transpose() +
                      P.template middleCols<3>(kField) * Rt.transpose() + P.template middleCols<3>(kBiasMag);

@@ -64,6 +64,7 @@ Ekf21Params matchedParams(const MatchedModel& m) {
   p.field_norm = m.field_norm;
   p.gyr_latency = 0;
   p.covariance_inflation = false;
+  p.mag_heading_only = false;  // the full Jacobian: the model as simulated
   return p;
 }
 
@@ -182,6 +183,7 @@ Scores score(Filter& f, const SimResult& sim, double t_from, double t_to = 1e300
 std::pair<Ekf21Params, Paper21Params> simParams(const SimConfig& c) {
   Ekf21Params p;
   p.gyr_latency = 0;
+  p.mag_heading_only = false;
   Paper21Params q;
   q.p21_gyr_noise = c.gyr_noise;
   q.p21_acc_noise = c.acc_noise;

@@ -30,12 +30,12 @@ namespace orient {
 /// On the command line they are set like the others (`--set p21_acc_noise=0.05`): the p21_ prefix
 /// routes them here. The defaults were tuned on the 14 BROAD trials (docs/paper21.md).
 struct Paper21Params {
-  double p21_gyr_noise = 0.005;    ///< rad/s/√Hz: gyroscope white noise v_g (measurement noise of y_g)
+  double p21_gyr_noise = 0.01;     ///< rad/s/√Hz: gyroscope white noise v_g (measurement noise of y_g)
   double p21_rate_noise = 30.0;    ///< rad/s²/√Hz: density of the angular acceleration driving ω
-  double p21_acc_noise = 0.1;      ///< m/s²/√Hz: accelerometer white noise v_a
-  double p21_lin_acc_sigma = 1.0;  ///< m/s²: stationary std of each earth-frame component of a
-  double p21_lin_acc_tau = 0.2;    ///< s: correlation time 1/λ of a (Gauss–Markov)
-  double p21_mag_noise = 1.0;      ///< µT/√Hz: magnetometer white noise v_m
+  double p21_acc_noise = 1.0;      ///< m/s²/√Hz: accelerometer white noise v_a
+  double p21_lin_acc_sigma = 0.2;  ///< m/s²: stationary std of each earth-frame component of a
+  double p21_lin_acc_tau = 0.05;   ///< s: correlation time 1/λ of a (Gauss–Markov)
+  double p21_mag_noise = 6.0;      ///< µT/√Hz: magnetometer white noise v_m
   double p21_field_rw = 0.002;     ///< µT/√s: random walk of the earth field m (all three components)
   /// Second step on the gyroscope: a rate innovation above the gate inflates the prior covariance
   /// of ω (state side: the rate model, not the sensor, was wrong), the accelerometer and the

@@ -227,6 +227,12 @@ void applyParam(P& p, const std::string& cls, const std::string& name, py::handl
       }
       orient::setParam(p, name, value.cast<std::string>());
       return;
+    case orient::ParamKind::Model:
+      if (!py::isinstance<py::str>(value)) {
+        throw py::type_error(bad + "expected 'compact' or 'paper21', got " + typeName(value));
+      }
+      orient::setParam(p, name, value.cast<std::string>());
+      return;
     case orient::ParamKind::Double:
       if (value.is_none() && info->nan_allowed) {
         orient::setParamValue(p, name, std::numeric_limits<double>::quiet_NaN());
@@ -260,6 +266,9 @@ py::dict paramsDict(const P& p) {
       case orient::ParamKind::Frame:
         d[info.name.c_str()] = py::str(v != 0.0 ? "ned" : "enu");
         break;
+      case orient::ParamKind::Model:
+        d[info.name.c_str()] = py::str(v != 0.0 ? "paper21" : "compact");
+        break;
       case orient::ParamKind::Double:
         d[info.name.c_str()] = py::float_(v);
         break;
@@ -274,6 +283,7 @@ py::list paramInfoList() {
   for (const auto& info : orient::paramTable<P>()) {
     const char* kind = info.kind == orient::ParamKind::Bool    ? "bool"
                        : info.kind == orient::ParamKind::Frame ? "frame"
+                       : info.kind == orient::ParamKind::Model ? "model"
                                                                : "float";
     py::dict e("name"_a = info.name, "unit"_a = info.unit, "description"_a = info.description,
                "kind"_a = kind, "default"_a = paramsDict(P())[info.name.c_str()]);
@@ -1097,6 +1107,10 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
   ekf.def(py::init([](double rate, const py::kwargs& kw) {
             orient::Ekf21Params p;
             applyKwargs(p, "Ekf21", kw);
+            if (p.model != orient::Ekf21Model::Compact) {
+              throw py::value_error("Ekf21 runs model='compact'; model='paper21' runs in the C++ library and the "
+                                    "CLI (orient run/eval --set model=paper21), not yet in Python");
+            }
             return std::make_unique<PyEkf21>(p, checkRate(rate));
           }),
           "rate"_a);
