@@ -218,14 +218,16 @@ void Paper21<T>::propagate(T dt) {
   s_.lin_acc_earth *= phi_l;
   s_.bias_acc *= phi_a;
   s_.bias_mag *= phi_m;
-  Eigen::Matrix<T, 21, 1> f = Eigen::Matrix<T, 21, 1>::Ones();
-  f.template segment<3>(kBiasGyr).setConstant(phi_g);
-  f.template segment<3>(kLinAcc).setConstant(phi_l);
-  f.template segment<3>(kBiasAcc).setConstant(phi_a);
-  f.template segment<3>(kBiasMag).setConstant(phi_m);
-  if (phi_g != T(1) || phi_l != T(1) || phi_a != T(1) || phi_m != T(1)) {
-    s_.P.array() *= (f * f.transpose()).array();
-  }
+  // F P Fᵀ: the rows and the columns of each block with φ ≠ 1 scaled by φ.
+  const auto scale = [this](int k, T phi) {
+    if (phi == T(1)) return;
+    s_.P.template middleRows<3>(k) *= phi;
+    s_.P.template middleCols<3>(k) *= phi;
+  };
+  scale(kBiasGyr, phi_g);
+  scale(kLinAcc, phi_l);
+  scale(kBiasAcc, phi_a);
+  scale(kBiasMag, phi_m);
   for (int i = 0; i < 3; ++i) {
     s_.P(kRate + i, kRate + i) += c_.rate_q * dt;
     s_.P(kBiasGyr + i, kBiasGyr + i) += q_g;
@@ -252,7 +254,8 @@ void Paper21<T>::rotate(T dt) {
 
 // Kalman update with C = P Hᵀ, HPH = H P Hᵀ and R = r I (eq. (16)–(18)), and the second step (§4):
 // d² = εᵀ S₁⁻¹ ε; above the gate c, R is inflated by λ = d²/c (S₂ = HPH + λR) and the gain
-// recomputed. With K = C S₂⁻¹ optimal for S₂, the Joseph form reduces to P ← P − K Cᵀ.
+// recomputed. With K = C S₂⁻¹ optimal for S₂, the Joseph form reduces to P ← P − K Cᵀ, evaluated
+// as P − M Mᵀ with S₂ = L Lᵀ and M = C L⁻ᵀ (symmetric by construction), and δx = M (L⁻¹ ε).
 template <typename T>
 T Paper21<T>::measurementUpdate(const Vec3T& eps, const Mat213& C, const Mat3<T>& HPH, T r_var,
                                 bool allow_inflation, bool* inflated) {
@@ -268,10 +271,10 @@ T Paper21<T>::measurementUpdate(const Vec3T& eps, const Mat213& C, const Mat3<T>
     llt.compute(S);
     *inflated = true;
   }
-  const Mat213 K = llt.solve(C.transpose()).transpose();
-  applyCorrection(K * eps);
-  s_.P.noalias() -= K * C.transpose();
-  s_.P = T(0.5) * (s_.P + s_.P.transpose()).eval();
+  const auto L = llt.matrixL();
+  const Mat213 M = L.solve(C.transpose()).transpose();
+  applyCorrection(M * L.solve(eps));
+  s_.P.noalias() -= M * M.transpose();
   return d2;
 }
 
