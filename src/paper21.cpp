@@ -81,8 +81,8 @@ void Paper21<T>::setInitialOrientation(const QuatT& q, T sigma_rad) {
 // east = m × up, north = up × east: the rows of R), which is eq. (11)–(13) without the atan2 branch
 // cuts; |m| and the dip from the same means unless given; x_g the mean rate of a still window.
 template <typename T>
-void Paper21<T>::initialiseFrom(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag, bool still,
-                                T window_time) {
+void Paper21<T>::initialiseFrom(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, bool has_mag,
+                                bool still, T window_time) {
   const Vec3T up = acc.normalized();
   bool heading_known = false;
   if (!s_.q0_given) {
@@ -380,10 +380,10 @@ std::uint32_t Paper21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* 
     const Mat3<T> Rt = R.transpose();
     const Mat3<T> He = Rt * skew(r_earth);
     const Vec3T eps = acc - (Rt * r_earth + s_.bias_acc);
-    const Mat213 C = P.template middleCols<3>(kEta) * He.transpose() +
-                     P.template middleCols<3>(kLinAcc) * R + P.template middleCols<3>(kBiasAcc);
-    const Mat3<T> HPH =
-        He * C.template middleRows<3>(kEta) + Rt * C.template middleRows<3>(kLinAcc) + C.template middleRows<3>(kBiasAcc);
+    const Mat213 C = P.template middleCols<3>(kEta) * He.transpose() + P.template middleCols<3>(kLinAcc) * R +
+                     P.template middleCols<3>(kBiasAcc);
+    const Mat3<T> HPH = He * C.template middleRows<3>(kEta) + Rt * C.template middleRows<3>(kLinAcc) +
+                        C.template middleRows<3>(kBiasAcc);
     bool inflated = false;
     s_.nis_acc = measurementUpdate(eps, C, HPH, c_.acc_n2 / dt, p_.covariance_inflation, &inflated);
     if (inflated) {
@@ -404,8 +404,8 @@ std::uint32_t Paper21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* 
     const Vec3T eps = m - (Rt * s_.field_earth + s_.bias_mag);
     const Mat213 C = P.template middleCols<3>(kEta) * He.transpose() +
                      P.template middleCols<3>(kField) * Rt.transpose() + P.template middleCols<3>(kBiasMag);
-    const Mat3<T> HPH =
-        He * C.template middleRows<3>(kEta) + Rt * C.template middleRows<3>(kField) + C.template middleRows<3>(kBiasMag);
+    const Mat3<T> HPH = He * C.template middleRows<3>(kEta) + Rt * C.template middleRows<3>(kField) +
+                        C.template middleRows<3>(kBiasMag);
     bool inflated = false;
     s_.nis_mag = measurementUpdate(eps, C, HPH, c_.mag_n2 / dt, p_.covariance_inflation, &inflated);
     if (inflated) {
@@ -414,8 +414,8 @@ std::uint32_t Paper21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* 
     }
   }
   // Divergence guard: a non-finite state or covariance diagonal starts over from this sample.
-  if (!P.diagonal().allFinite() || (P.diagonal().array() < T(0)).any() || !s_.q_earth_body.coeffs().allFinite() ||
-      !allFinite(s_.rate) || !allFinite(s_.bias_gyr)) {
+  if (!P.diagonal().allFinite() || (P.diagonal().array() < T(0)).any() ||
+      !s_.q_earth_body.coeffs().allFinite() || !allFinite(s_.rate) || !allFinite(s_.bias_gyr)) {
     reset();
     initialiseFrom(gyr, acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, T(0));
     flags |= kFlagReinitialised;
@@ -483,7 +483,8 @@ void Paper21<T>::updateBatch(const Ekf21BatchInput<T>& in, const Ekf21BatchOutpu
       out.quat[4 * i + 2] = q.y();
       out.quat[4 * i + 3] = q.z();
     }
-    if (!out.euler_deg.empty()) put3(out.euler_deg, i, Vec3T(eulerRad().unaryExpr([](T r) { return rad2deg(r); })));
+    if (!out.euler_deg.empty())
+      put3(out.euler_deg, i, Vec3T(eulerRad().unaryExpr([](T r) { return rad2deg(r); })));
     put3(out.rate_body, i, s_.rate);
     if (!out.lin_acc_body.empty()) put3(out.lin_acc_body, i, linAcc());
     if (!out.field_body.empty()) {

@@ -136,10 +136,12 @@ std::vector<ParamInfo> makeEkf21Table() {
 std::vector<ParamInfoT<Paper21Params>> makePaper21Table() {
   using P = Paper21Params;
   return {
-      ORIENT_PARAM_D(P, p21_gyr_noise, "rad/s/√Hz", 1e-9, 100.0, "paper21: gyroscope white noise density v_g"),
+      ORIENT_PARAM_D(P, p21_gyr_noise, "rad/s/√Hz", 1e-9, 100.0,
+                     "paper21: gyroscope white noise density v_g"),
       ORIENT_PARAM_D(P, p21_rate_noise, "rad/s²/√Hz", 1e-9, 1e6,
                      "paper21: density of the angular acceleration driving the rate state ω"),
-      ORIENT_PARAM_D(P, p21_acc_noise, "m/s²/√Hz", 1e-9, 1000.0, "paper21: accelerometer white noise density v_a"),
+      ORIENT_PARAM_D(P, p21_acc_noise, "m/s²/√Hz", 1e-9, 1000.0,
+                     "paper21: accelerometer white noise density v_a"),
       ORIENT_PARAM_D(P, p21_lin_acc_sigma, "m/s²", 0.0, 1000.0,
                      "paper21: stationary std of the earth-frame linear acceleration a (Gauss–Markov)"),
       ORIENT_PARAM_D(P, p21_lin_acc_tau, "s", 0.0, 1e6,
@@ -265,7 +267,8 @@ double parseValue(const ParamInfoT<P>& info, std::string_view text) {
       if (l == "paper21") return 1.0;
       {
         std::string msg = "parameter '";
-        msg.append(info.name).append("': '").append(s).append("' is not a model; expected compact or paper21");
+        msg.append(info.name).append("': '").append(s).append(
+            "' is not a model; expected compact or paper21");
         throw UsageError(msg);
       }
     case ParamKind::Double:

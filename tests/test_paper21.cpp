@@ -44,7 +44,7 @@ constexpr double kD2R = std::numbers::pi / 180.0;
 // ---- a recording simulated with the filter's own model ------------------------------------------
 struct MatchedModel {
   double rate_hz = 100, duration = 20;
-  double gyr_noise = 0.005, rate_noise = 0.3;      // rad/s/√Hz, rad/s²/√Hz
+  double gyr_noise = 0.005, rate_noise = 0.3;  // rad/s/√Hz, rad/s²/√Hz
   double acc_noise = 0.05, lin_sigma = 0.5, lin_tau = 0.5;
   double mag_noise = 0.2, field_norm = 50, dip_deg = 60;
   double bg_sigma0 = 0.01, ba_sigma0 = 0.05, bm_sigma0 = 2.0;
@@ -94,8 +94,8 @@ NeesRun runMatched(const MatchedModel& m, std::uint64_t seed, bool inflation) {
   const double dt = 1.0 / m.rate_hz;
   const double g = 9.81;
   Quatd q = expQuat(Vec3d(randn3() * 1.0));
-  Vec3d w = Vec3d::Zero(), bg = randn3() * m.bg_sigma0, a = randn3() * m.lin_sigma, ba = randn3() * m.ba_sigma0,
-        bm = randn3() * m.bm_sigma0;
+  Vec3d w = Vec3d::Zero(), bg = randn3() * m.bg_sigma0, a = randn3() * m.lin_sigma,
+        ba = randn3() * m.ba_sigma0, bm = randn3() * m.bm_sigma0;
   const double d = m.dip_deg * kD2R;
   // the filter's m starts at the given field with variance 1e-4 µT² (paper21.cpp): so does the truth
   const Vec3d mn = Vec3d(0, m.field_norm * std::cos(d), -m.field_norm * std::sin(d)) + randn3() * 0.01;
@@ -205,7 +205,8 @@ TEST(Paper21Consistency, NeesWithinChiSquareBounds) {
   for (int r = 0; r < runs; ++r) rs.push_back(runMatched(m, 1000 + r, false));
   const std::size_t K = rs[0].nees_eta.size();
   // Monte-Carlo mean NEES per time step: runs·NEES is χ²(runs·dof) when the filter is consistent.
-  const double lo3 = chi2Quantile(3.0 * runs, -1.95996) / runs, hi3 = chi2Quantile(3.0 * runs, 1.95996) / runs;
+  const double lo3 = chi2Quantile(3.0 * runs, -1.95996) / runs,
+               hi3 = chi2Quantile(3.0 * runs, 1.95996) / runs;
   const double lo21 = chi2Quantile(21.0 * runs, -1.95996) / runs,
                hi21 = chi2Quantile(21.0 * runs, 1.95996) / runs;
   long in3 = 0, in21 = 0;
@@ -226,9 +227,10 @@ TEST(Paper21Consistency, NeesWithinChiSquareBounds) {
   mean3 /= double(K);
   mean21 /= double(K);
   const double frac3 = double(in3) / double(K), frac21 = double(in21) / double(K);
-  std::printf("NEES (%d runs x %zu samples): orientation mean %.3f (dof 3), %.1f %% of steps in [%.2f, %.2f]; "
-              "full state mean %.2f (dof 21), %.1f %% in [%.2f, %.2f]\n",
-              runs, K, mean3, 100 * frac3, lo3, hi3, mean21, 100 * frac21, lo21, hi21);
+  std::printf(
+      "NEES (%d runs x %zu samples): orientation mean %.3f (dof 3), %.1f %% of steps in [%.2f, %.2f]; "
+      "full state mean %.2f (dof 21), %.1f %% in [%.2f, %.2f]\n",
+      runs, K, mean3, 100 * frac3, lo3, hi3, mean21, 100 * frac21, lo21, hi21);
   EXPECT_GT(mean3, lo3);
   EXPECT_LT(mean3, hi3);
   EXPECT_GT(mean21, lo21);
@@ -286,7 +288,8 @@ TEST(Paper21Scenario, ShakingIsModelledAsLinearAcceleration) {
     ++n;
   }
   const double incl = std::sqrt(st / n) / kD2R, la = std::sqrt(se / n);
-  std::printf("shaking: inclination RMSE %.3f deg, linear-acceleration RMSE %.3f m/s² (amplitude 4)\n", incl, la);
+  std::printf("shaking: inclination RMSE %.3f deg, linear-acceleration RMSE %.3f m/s² (amplitude 4)\n", incl,
+              la);
   EXPECT_LT(incl, 1.0);
   EXPECT_LT(la, 0.5);
 }

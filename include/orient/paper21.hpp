@@ -80,7 +80,15 @@ class Paper21 {
   using Mat21 = Eigen::Matrix<T, 21, 21>;
   using Vec21 = Eigen::Matrix<T, 21, 1>;
   /// Offsets of the blocks of the error state.
-  enum Block : int { kEta = 0, kRate = 3, kBiasGyr = 6, kLinAcc = 9, kBiasAcc = 12, kField = 15, kBiasMag = 18 };
+  enum Block : int {
+    kEta = 0,
+    kRate = 3,
+    kBiasGyr = 6,
+    kLinAcc = 9,
+    kBiasAcc = 12,
+    kField = 15,
+    kBiasMag = 18
+  };
 
   explicit Paper21(const Ekf21Params& params = Ekf21Params(), const Paper21Params& p21 = Paper21Params());
 
@@ -96,16 +104,16 @@ class Paper21 {
   QuatT quaternion() const;  ///< sensor-to-earth in Params::frame, w >= 0 (latency prediction applied)
   Vec3T eulerRad() const;    ///< roll, pitch, yaw (ZYX), rad
   Mat3<T> rotationMatrix() const;
-  const Vec3T& rate() const { return s_.rate; }       ///< ω, rad/s, body (the filtered state)
-  Vec3T linAcc() const;                               ///< a in the body frame, m/s², gravity removed
+  const Vec3T& rate() const { return s_.rate; }  ///< ω, rad/s, body (the filtered state)
+  Vec3T linAcc() const;                          ///< a in the body frame, m/s², gravity removed
   const Vec3T& linAccEarth() const { return s_.lin_acc_earth; }  ///< a, m/s², ENU (the state)
-  Vec3T field() const;                                ///< m in the body frame, µT (R̃ᵀ m)
-  const Vec3T& fieldEarth() const { return s_.field_earth; }  ///< m, µT, ENU (the state)
+  Vec3T field() const;                                           ///< m in the body frame, µT (R̃ᵀ m)
+  const Vec3T& fieldEarth() const { return s_.field_earth; }     ///< m, µT, ENU (the state)
   const Vec3T& gyrBias() const { return s_.bias_gyr; }
   const Vec3T& accBias() const { return s_.bias_acc; }
   const Vec3T& magBias() const { return s_.bias_mag; }
-  Vec21 state21() const;                                 ///< [η = 0, ω, x_g, a (ENU), x_a, m (ENU), x_m]
-  const Mat21& covariance21() const { return s_.P; }     ///< covariance of state21()'s error
+  Vec21 state21() const;                              ///< [η = 0, ω, x_g, a (ENU), x_a, m (ENU), x_m]
+  const Mat21& covariance21() const { return s_.P; }  ///< covariance of state21()'s error
   std::uint32_t flags() const { return s_.flags; }
   T nisGyr() const { return s_.nis_gyr; }
   T nisAcc() const { return s_.nis_acc; }

@@ -1108,8 +1108,9 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
             orient::Ekf21Params p;
             applyKwargs(p, "Ekf21", kw);
             if (p.model != orient::Ekf21Model::Compact) {
-              throw py::value_error("Ekf21 runs model='compact'; model='paper21' runs in the C++ library and the "
-                                    "CLI (orient run/eval --set model=paper21), not yet in Python");
+              throw py::value_error(
+                  "Ekf21 runs model='compact'; model='paper21' runs in the C++ library and the "
+                  "CLI (orient run/eval --set model=paper21), not yet in Python");
             }
             return std::make_unique<PyEkf21>(p, checkRate(rate));
           }),
