@@ -75,4 +75,5 @@ if(TARGET orient_cli)
   target_compile_definitions(test_cli_newuser PRIVATE ORIENT_CLI_PATH="$<TARGET_FILE:orient_cli>")
   add_dependencies(test_cli_newuser orient_cli)
 endif()
+orient_add_test(test_paper21 test_paper21.cpp)
 # [tests: add new test executables above this line]

@@ -23,6 +23,7 @@
 #include "orient/export.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
+#include "orient/paper21.hpp"
 
 namespace orient {
 
@@ -31,6 +32,7 @@ enum class ParamKind {
   Double,  ///< a double, range-checked against [min, max]
   Bool,    ///< a bool (0 / 1 as double)
   Frame,   ///< orient::Frame (0 = ENU, 1 = NED as double; "enu" / "ned" as text)
+  Model,   ///< orient::Ekf21Model (0 = compact, 1 = paper21 as double; "compact" / "paper21" as text)
 };
 
 /// One field of a parameter struct P.
@@ -57,7 +59,9 @@ using ParamInfo = ParamInfoT<Ekf21Params>;
 /// Every field of MahonyParams.
 [[nodiscard]] ORIENT_API const std::vector<ParamInfoT<MahonyParams>>& mahonyParamTable();
 
-/// The table of P (one of Ekf21Params, MadgwickParams, MahonyParams).
+/// Every field of Paper21Params (the p21_* parameters of model=paper21).
+[[nodiscard]] ORIENT_API const std::vector<ParamInfoT<Paper21Params>>& paper21ParamTable();
+/// The table of P (one of Ekf21Params, MadgwickParams, MahonyParams, Paper21Params).
 template <typename P>
 [[nodiscard]] ORIENT_API const std::vector<ParamInfoT<P>>& paramTable();
 
@@ -74,6 +78,9 @@ template <typename P>
 ORIENT_API void setParam(Ekf21Params& p, std::string_view name, std::string_view value);
 ORIENT_API void setParam(MadgwickParams& p, std::string_view name, std::string_view value);
 ORIENT_API void setParam(MahonyParams& p, std::string_view name, std::string_view value);
+ORIENT_API void setParam(Paper21Params& p, std::string_view name, std::string_view value);
+/// "name=value" for the Ekf21 family: a p21_* name goes to `p21`, any other to `p`.
+ORIENT_API void applyFilterAssignment(Ekf21Params& p, Paper21Params& p21, std::string_view assignment);
 
 /// Set a field from a double (bool: 0/1, frame: 0/1), range-checked. Throws UsageError as setParam.
 template <typename P>
@@ -106,6 +113,7 @@ ORIENT_API void applyParamsJsonText(P& p, std::string_view json_text,
 [[nodiscard]] ORIENT_API std::string paramsToJson(const Ekf21Params& p);
 [[nodiscard]] ORIENT_API std::string paramsToJson(const MadgwickParams& p);
 [[nodiscard]] ORIENT_API std::string paramsToJson(const MahonyParams& p);
+[[nodiscard]] ORIENT_API std::string paramsToJson(const Paper21Params& p);
 
 /// Annotated JSON {"name": {"value": v, "unit": u, "description": d, "min": a, "max": b}, ...}
 /// (min/max only for Double fields; an infinite bound as null; "nan_means": "estimate" where NaN is valid).
