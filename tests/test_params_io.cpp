@@ -41,7 +41,7 @@ std::vector<std::string> declaredFields(const std::string& header, const std::st
   std::string line;
   bool inside = false;
   std::vector<std::string> names;
-  const std::regex field(R"(^\s*(double|bool|Frame)\s+(\w+)\s*=)");
+  const std::regex field(R"(^\s*(double|bool|Frame|Ekf21Model)\s+(\w+)\s*=)");
   while (std::getline(in, line)) {
     if (!inside) {
       inside = line.find("struct " + struct_name + " {") != std::string::npos ||

@@ -55,7 +55,6 @@ enum class Ekf21Model { Compact, Paper21 };
 /// of density N sampled with period T has per-sample variance N²/T, so the filter behaves the same at
 /// every sampling rate. Defaults: see docs/ekf21.md (and docs/accuracy.md for how they were chosen).
 struct ORIENT_API Ekf21Params {
-  Ekf21Model model = Ekf21Model::Compact;  ///< "compact" (Ekf21) or "paper21" (Paper21); Ekf21 ignores it
   // --- gyroscope, eq. (4), (21), (22) ---
   double gyr_noise =
       0.01;  ///< rad/s/√Hz: gyroscope white noise plus unmodelled scale errors (tuned, docs/accuracy.md)
@@ -125,6 +124,7 @@ struct ORIENT_API Ekf21Params {
   double max_dt = 1.0;
   double gap_rate_sigma = 0.5;  ///< rad/s: std of the unmeasured rate change over a gap longer than max_dt
   Frame frame = Frame::ENU;     ///< earth frame of the orientation output
+  Ekf21Model model = Ekf21Model::Compact;  ///< "compact" (Ekf21) or "paper21" (Paper21); Ekf21 ignores it
 };
 
 /// The initial still-window search (§3.8): sums over the current candidate window.
