@@ -186,7 +186,8 @@ void registerEval(CLI::App& app) {
   o->dataset_only.push_back(sub->add_option("--trials", o->trials,
                                             "Only trials whose name starts with one of these (e.g. 29 31_)"));
   o->dataset_only.push_back(
-      sub->add_option("-j,--threads", o->threads, "Worker threads over trials (0 = all cores)")->default_val(0));
+      sub->add_option("-j,--threads", o->threads, "Worker threads over trials (0 = all cores)")
+          ->default_val(0));
   o->dataset_only.push_back(
       sub->add_flag("--no-mag", o->no_mag, "6D: run the filters without the magnetometer"));
   for (CLI::Option* opt : o->dataset_only) opt->group("With --dataset only");

@@ -231,8 +231,9 @@ TEST(CliRunColumns, SelectionWritesThoseColumnsWithTheSameValues) {
     const auto a = split(full[i]);
     const auto b = split(sel[i]);
     ASSERT_EQ(b.size(), 10u);
-    const std::vector<std::string> names = {"t",   "qw",  "qx",  "qy",      "qz",
-                                            "bias_gyr_x_rad_s", "bias_gyr_y_rad_s", "bias_gyr_z_rad_s", "yaw_deg", "flags"};
+    const std::vector<std::string> names = {
+        "t",       "qw",   "qx", "qy", "qz", "bias_gyr_x_rad_s", "bias_gyr_y_rad_s", "bias_gyr_z_rad_s",
+        "yaw_deg", "flags"};
     for (std::size_t k = 0; k < names.size(); ++k)
       EXPECT_EQ(b[k], a[columnOf(full[0], names[k])]) << names[k];
   }

@@ -9,7 +9,6 @@
 #pragma once
 
 #include "orient/export.hpp"
-#include "orient/export.hpp"
 #include "orient/init.hpp"  // accMagQuat: the TRIAD initialisation
 #include "orient/rotation.hpp"
 

@@ -184,17 +184,20 @@ struct ORIENT_API AnalysisResult {
 /// @param stride write every stride-th row (≥ 1), to keep plots light.
 /// @throws std::invalid_argument on length mismatch or stride 0; IoError if the stream fails.
 ORIENT_API void writeTraceCsv(std::ostream& out, const Recording& rec, const FilterTrace& trace,
-                   const ErrorSeries* errors = nullptr, std::span<const std::uint8_t> error_mask = {},
-                   std::size_t stride = 1, std::span<const Quat<double>> reference = {});
+                              const ErrorSeries* errors = nullptr,
+                              std::span<const std::uint8_t> error_mask = {}, std::size_t stride = 1,
+                              std::span<const Quat<double>> reference = {});
 
 /// The same table as writeTraceCsv (same columns, same rows) as a NumPy .npy file (format 1.0,
 /// little-endian float64, C order, shape (rows, columns)): read in one call by numpy.load(), exact,
 /// and about a tenth of the time to write and read. Returns the column names (the file holds none).
 /// @throws as writeTraceCsv.
-ORIENT_API std::vector<std::string> writeTraceNpy(std::ostream& out, const Recording& rec, const FilterTrace& trace,
-                                       const ErrorSeries* errors = nullptr,
-                                       std::span<const std::uint8_t> error_mask = {}, std::size_t stride = 1,
-                                       std::span<const Quat<double>> reference = {});
+ORIENT_API std::vector<std::string> writeTraceNpy(std::ostream& out, const Recording& rec,
+                                                  const FilterTrace& trace,
+                                                  const ErrorSeries* errors = nullptr,
+                                                  std::span<const std::uint8_t> error_mask = {},
+                                                  std::size_t stride = 1,
+                                                  std::span<const Quat<double>> reference = {});
 
 // ------------------------------------------------------------------------------------------------
 // Initial-orientation sensitivity (orient sensitivity)
