@@ -23,5 +23,8 @@ using BroadReader = BroadTrial (*)(const std::string& path);
 
 /// Process id of the live reader process, -1 when there is none (for the tests).
 [[nodiscard]] ORIENT_API int broadReaderPid();
+/// Starts the reader process now if none is alive: a caller that is about to start threads calls it
+/// first, so that the fork happens while the process is single-threaded.
+ORIENT_API void prepareBroadReader();
 
 }  // namespace orient::detail

@@ -17,6 +17,8 @@
 #include <sstream>
 #include <thread>
 
+#include "broad_detail.hpp"
+
 namespace orient {
 
 namespace {
@@ -242,6 +244,9 @@ DatasetEvaluation evaluateDatasetDir(const std::filesystem::path& dir, std::span
     }
   };
   const auto t0 = std::chrono::steady_clock::now();
+  // The HDF5 reader process is forked before the workers start (see prepareBroadReader); the reads
+  // below follow each other without pause, so it stays alive until the last one.
+  if (n > 0) detail::prepareBroadReader();
   std::vector<std::thread> pool;
   const unsigned nt = workerCount(opt.threads, n);
   for (unsigned k = 0; k < nt; ++k) pool.emplace_back(worker);

@@ -17,6 +17,7 @@
 #include <cerrno>
 #include <csignal>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <mutex>
 #include <new>
@@ -339,6 +340,27 @@ BroadTrial parse(MemReader& r) {
   return t;
 }
 
+/// Whether a fork now could leave the reader deadlocked. glibc's fork() holds malloc's locks across
+/// the fork, so a child of a multi-threaded process can allocate; the allocator of AddressSanitizer
+/// (GCC 12) does not, and a child forked while another thread allocates waits on a lock no thread
+/// of the child will release. Sanitizer builds therefore fork only while single-threaded and read
+/// in the calling process otherwise.
+bool forkUnsafe() {
+#if defined(__SANITIZE_ADDRESS__)
+  FILE* f = std::fopen("/proc/self/status", "r");
+  if (f == nullptr) return true;
+  char line[256];
+  long threads = 0;
+  while (std::fgets(line, sizeof line, f) != nullptr) {
+    if (std::sscanf(line, "Threads: %ld", &threads) == 1) break;
+  }
+  std::fclose(f);
+  return threads != 1;
+#else
+  return false;
+#endif
+}
+
 /// The caller's handle on the reader process: at most one per process, used under a mutex.
 class ReaderProcess {
  public:
@@ -347,6 +369,13 @@ class ReaderProcess {
   int pid() {
     const std::lock_guard<std::mutex> lock(mutex_);
     return pid_ > 0 && owner_ == ::getpid() ? static_cast<int>(pid_) : -1;
+  }
+
+  /// Forks the reader now (if none is alive), so that a caller about to start threads forks while
+  /// it is still single-threaded.
+  void prepare() {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    start();
   }
 
   BroadTrial read(const std::string& path, detail::BroadReader reader) {
@@ -391,6 +420,7 @@ class ReaderProcess {
     int status = 0;
     if (pid_ > 0 && (owner_ != ::getpid() || ::waitpid(pid_, &status, WNOHANG) == pid_)) forget();
     if (pid_ > 0) return true;
+    if (forkUnsafe()) return false;
     int sv[2] = {-1, -1};
     mem_ = ::memfd_create("orient-hdf5", MFD_CLOEXEC);
     if (mem_ < 0) return false;
@@ -464,12 +494,15 @@ ReaderProcess& readerProcess() {
 
 int detail::broadReaderPid() { return readerProcess().pid(); }
 
+void detail::prepareBroadReader() { readerProcess().prepare(); }
+
 BroadTrial detail::readBroadInChild(const std::string& path, BroadReader read) {
   return readerProcess().read(path, read);
 }
 #else
 BroadTrial detail::readBroadInChild(const std::string& path, BroadReader read) { return read(path); }
 int detail::broadReaderPid() { return -1; }
+void detail::prepareBroadReader() {}
 #endif
 
 BroadTrial readBroad(const std::string& path) { return detail::readBroadInChild(path, &readBroadInProcess); }

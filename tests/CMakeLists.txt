@@ -7,7 +7,8 @@ function(orient_add_test name)
   target_compile_definitions(${name} PRIVATE ORIENT_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
                                              ORIENT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              ORIENT_BINARY_DIR="${PROJECT_BINARY_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  # A hang fails its test after 10 min instead of stalling the whole run.
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
 orient_add_test(test_rotation test_rotation.cpp)
