@@ -213,6 +213,25 @@ TEST(StressEkf21, TranslationBurstsOf2And5g) {
   EXPECT_LT(b5n.incl_rmse_deg, 1.2);
 }
 
+// Inclination on every translation burst (2, 5 and 10 g) within 2° RMSE, and no tilt excursion
+// beyond 4°. Measured with the defaults: 0.58 / 0.59 / 0.69° RMSE, max 1.16 / 1.23 / 1.08° (100 Hz);
+// 0.66 / 0.72 / 0.51°, max 1.28 / 1.45 / 0.81° (200 Hz).
+TEST(StressEkf21, InclinationThroughTranslationBursts) {
+  for (double rate : {100.0, 200.0}) {
+    const SimConfig c = scenario("bursts", rate);
+    const SimResult sim = orient::simulate(c);
+    const auto w = burstWindows(c);
+    for (std::size_t k = 0; k < w.size(); ++k) {
+      const Figures f = run(sim, Ekf21Params(), true, {w[k]});
+      print("bursts " + std::to_string(int(c.translations[k].peak_acc / 9.81 + 0.5)) + " g (" +
+                std::to_string(int(rate)) + " Hz)",
+            f);
+      EXPECT_LT(f.incl_rmse_deg, 2.0) << "burst " << k << ", " << rate << " Hz";
+      EXPECT_LT(f.incl_max_deg, 4.0) << "burst " << k << ", " << rate << " Hz";
+    }
+  }
+}
+
 TEST(StressEkf21, TranslationBurstsWholeRecording) {
   for (double rate : {100.0, 200.0}) {
     const Figures f = run(orient::simulate(scenario("bursts", rate)), Ekf21Params(), true, {{5, 1e300}});
