@@ -241,13 +241,15 @@ def main():
     md.append(f"Tuned: {', '.join(params)}; grid default x ({', '.join(f'{f:g}' for f in factors)}), "
               f"{sweeps} sweep(s) at most; objective: mean total RMSE over the training trials.")
     md.append("")
-    md.append("| trial | group | " + " | ".join(f"{n} total / incl (°)" for _, n in cols) + " |")
+    md.append("| trial | group | " + " | ".join(f"{n} total / heading / incl (°)" for _, n in cols) + " |")
     md.append("|---|---|" + "---:|" * len(cols))
     for r in rows:
-        cells = [f"{r[c]['total_deg']:.2f} / {r[c]['inclination_deg']:.2f}" for c, _ in cols]
+        cells = [f"{r[c]['total_deg']:.2f} / {r[c]['heading_deg']:.2f} / {r[c]['inclination_deg']:.2f}"
+                 for c, _ in cols]
         md.append(f"| {r['trial']} | {r['group']} | " + " | ".join(cells) + " |")
     md.append("| **mean** | | " + " | ".join(
-        f"**{summary[c]['total_deg']:.2f} / {summary[c]['inclination_deg']:.2f}**" for c, _ in cols) + " |")
+        f"**{summary[c]['total_deg']:.2f} / {summary[c]['heading_deg']:.2f} / {summary[c]['inclination_deg']:.2f}**"
+        for c, _ in cols) + " |")
     md.append("| worst total | | " + " | ".join(f"{summary[c]['worst_total_deg']:.2f}" for c, _ in cols) + " |")
     md.append("")
     md.append("Values chosen (in-sample, then per held-out trial / group):")
