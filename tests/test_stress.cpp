@@ -202,10 +202,10 @@ TEST(StressEkf21, TranslationBurstsOf2And5g) {
   const Figures b5 = run(sim, Ekf21Params(), true, {w[1]});  // 5 g, 2–5 Hz, 40 s
   print("bursts 2 g (100 Hz)", b2);
   print("bursts 5 g (100 Hz)", b5);
-  EXPECT_LT(b2.incl_rmse_deg, 1.0);  // measured 0.57
+  EXPECT_LT(b2.incl_rmse_deg, 1.0);  // measured 0.58
   EXPECT_LT(b2.incl_max_deg, 2.0);   // 1.16
-  EXPECT_LT(b5.incl_rmse_deg, 1.2);  // 0.66
-  EXPECT_LT(b5.incl_max_deg, 2.0);   // 1.20
+  EXPECT_LT(b5.incl_rmse_deg, 1.2);  // 0.59
+  EXPECT_LT(b5.incl_max_deg, 2.0);   // 1.23
   EXPECT_EQ(b5.reinitialised, 0u);
   // 6D: the same inclination figures without the magnetometer
   const Figures b5n = run(sim, Ekf21Params(), false, {w[1]});
@@ -236,8 +236,8 @@ TEST(StressEkf21, TranslationBurstsWholeRecording) {
   for (double rate : {100.0, 200.0}) {
     const Figures f = run(orient::simulate(scenario("bursts", rate)), Ekf21Params(), true, {{5, 1e300}});
     print("bursts whole (" + std::to_string(int(rate)) + " Hz)", f);
-    EXPECT_LT(f.total_rmse_deg, 3.5) << rate;  // measured 2.01 (100 Hz), 2.42 (200 Hz)
-    EXPECT_LT(f.incl_rmse_deg, 2.5) << rate;   // 1.49, 1.71
+    EXPECT_LT(f.total_rmse_deg, 2.0) << rate;  // measured 0.83 (100 Hz), 1.07 (200 Hz)
+    EXPECT_LT(f.incl_rmse_deg, 1.2) << rate;   // 0.59, 0.63
   }
 }
 
@@ -258,12 +258,12 @@ TEST(StressEkf21, BriskAtEverySamplingRate) {
   for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
     const Figures f = run(orient::simulate(scenario("brisk", rate)), Ekf21Params(), true, {{10, 1e300}});
     print("brisk (" + std::to_string(int(rate)) + " Hz)", f);
-    EXPECT_LT(f.incl_rmse_deg, 0.7) << rate;  // measured 0.25, 0.32, 0.37, 0.30
-    // total: 0.65, 0.70, 1.39, 4.67 (the magnetometer is flagged on 14 % / 100 % of the samples at
+    EXPECT_LT(f.incl_rmse_deg, 0.7) << rate;  // measured 0.25, 0.33, 0.38, 0.30
+    // total: 0.63, 0.70, 1.38, 4.67 (the magnetometer is flagged on 14 % / 100 % of the samples at
     // 200 / 1000 Hz; the target is in test_stress_targets.cpp)
     const double limit = rate <= 100 ? 1.3 : (rate <= 200 ? 2.5 : 7.0);
     EXPECT_LT(f.total_rmse_deg, limit) << rate;
-    EXPECT_LT(f.stillFalsePositive(), 0.02) << rate;  // 0.7–0.9 %
+    EXPECT_LT(f.stillFalsePositive(), 0.02) << rate;  // 0.8–1.0 %
   }
 }
 
@@ -273,10 +273,10 @@ TEST(StressEkf21, VibrationInclination) {
     const Figures f =
         run(orient::simulate(c), Ekf21Params(), true, {{c.vibrations[0].t_start, c.vibrations[0].t_end}});
     print("vibration, during (" + std::to_string(int(rate)) + " Hz)", f);
-    EXPECT_LT(f.incl_rmse_deg, 1.0) << rate;  // measured 0.48, 0.57
-    EXPECT_LT(f.incl_max_deg, 2.0) << rate;   // 1.20, 1.05
+    EXPECT_LT(f.incl_rmse_deg, 1.0) << rate;  // measured 0.47, 0.55
+    EXPECT_LT(f.incl_max_deg, 2.0) << rate;   // 1.15, 1.02
     if (rate == 100) {
-      EXPECT_LT(f.total_rmse_deg, 1.5);  // 0.76 (2.66 at 1000 Hz: see the targets)
+      EXPECT_LT(f.total_rmse_deg, 1.5);  // 0.79 (2.65 at 1000 Hz: see the targets)
     }
   }
 }
@@ -294,7 +294,7 @@ TEST(StressEkf21, SmallHardIron) {
     if (!soft) c.mag_soft_iron.setIdentity();
     const Figures f = run(orient::simulate(c), Ekf21Params(), true, {{60, 1e300}});
     print(std::string("hard iron 2 uT") + (soft ? " + soft iron" : ""), f);
-    EXPECT_LT(f.total_rmse_deg, soft ? 1.5 : 0.8);  // measured 0.83, 0.39
+    EXPECT_LT(f.total_rmse_deg, soft ? 1.5 : 0.8);  // measured 0.83, 0.38
     EXPECT_LT(f.incl_rmse_deg, 0.5);                // 0.29, 0.28
   }
 }

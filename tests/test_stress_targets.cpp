@@ -8,7 +8,7 @@
 using namespace stress;
 
 // Gyroscope scale errors of 1–2 % and 0.5° misalignment: total within 2°, inclination within 1°.
-// Measured (after 10 s): spin (2000 °/s) 22.2–23.9° total / 17.6–17.8° incl at 50–200 Hz, 70.7° /
+// Measured (after 10 s): spin (2000 °/s) 22.1–23.9° total / 17.6–17.8° incl at 50–200 Hz, 70.7° /
 // 17.6° at 1000 Hz; brisk (150 °/s) 2.7–4.2° / 1.5–1.6° at 50–200 Hz. With an ideal gyroscope the
 // spin recording gives 1.0–1.1° / 0.8° (test_stress.cpp): the gyroscope's errors are what fails.
 TEST(StressTargets, GyroscopeScaleErrorsAndMisalignment) {
@@ -25,8 +25,8 @@ TEST(StressTargets, GyroscopeScaleErrorsAndMisalignment) {
   }
 }
 
-// The same figure at every sampling rate: brisk total within 1° at 50–1000 Hz (measured 0.65, 0.70,
-// 1.39, 4.67°), vibration total within 1.5° (0.76° at 100 Hz, 2.66° at 1000 Hz), spin with an
+// The same figure at every sampling rate: brisk total within 1° at 50–1000 Hz (measured 0.63, 0.70,
+// 1.38, 4.67°), vibration total within 1.5° (0.79° at 100 Hz, 2.65° at 1000 Hz), spin with an
 // ideal gyroscope within 2° (2.76° at 1000 Hz).
 TEST(StressTargets, SameAccuracyAtEveryRate) {
   for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
@@ -50,7 +50,7 @@ TEST(StressTargets, SameAccuracyAtEveryRate) {
 }
 
 // Hard iron of 2, 8, 15 and 30 µT (with the scenario's few-per-cent soft iron): total within 2°
-// after 60 s. Measured: 0.83, 8.03, 34.0, 89.0°.
+// after 60 s. Measured: 0.83, 8.02, 34.2, 89.0°.
 TEST(StressTargets, HardIronOfAnySize) {
   for (double b : {2.0, 8.0, 15.0, 30.0}) {
     const Figures f = run(orient::simulate(hardIron(b)), Ekf21Params(), true, {{60, 1e300}});
@@ -60,8 +60,8 @@ TEST(StressTargets, HardIronOfAnySize) {
 }
 
 // Slow pans (1–2 °/s for 1–2 min) are not taken for rest: in 6D each turn's estimated angle within
-// 5° of the true one (measured errors −57.9, −87.6, −164.7° for turns of +58, −238, +119°), 9D heading
-// RMSE within 2° (5.37°), and at most 5 % of the turning samples flagged still (34 % in 9D, 54 % in 6D).
+// 5° of the true one (measured errors −57.9, −86.7, −165.6° for turns of +58, −238, +119°), 9D heading
+// RMSE within 2° (4.38°), and at most 5 % of the turning samples flagged still (32 % in 9D, 54 % in 6D).
 TEST(StressTargets, SlowPansAreNotErased) {
   const SimResult sim = orient::simulate(scenario("slowturn", 100));
   for (bool mag : {false, true}) {
@@ -83,7 +83,7 @@ TEST(StressTargets, SlowPansAreNotErased) {
 }
 
 // An undisturbed field is not flagged disturbed: at most 5 % of the samples with kFlagMagDisturbed or
-// kFlagMagInflated on brisk at every rate (measured 0.5, 2.4, 13.9, 100 %), the soft-iron recording
+// kFlagMagInflated on brisk at every rate (measured 0.5, 2.4, 14.1, 100 %), the soft-iron recording
 // without hard iron (25 %) and the spin recording with an ideal gyroscope (0–1.4 % at 50–200 Hz, 100 % at
 // 1000 Hz).
 TEST(StressTargets, UndisturbedFieldIsNotFlagged) {
