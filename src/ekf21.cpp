@@ -781,6 +781,8 @@ void Ekf21<T>::correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& 
   const T g = c_.gravity;
   const detail::GainTerm<T> terms[2] = {{0, {g * R(1, 0), g * R(1, 1), g * R(1, 2)}},
                                         {1, {-g * R(0, 0), -g * R(0, 1), -g * R(0, 2)}}};
+  // horizontal earth-frame innovation: R ε (= f_lp − g_up with the low-pass)
+  monitorAcc(R.row(0).dot(eps), R.row(1).dot(eps), in.dt_acc);
   bool inflated = false;
   const T r_acc = in.dt_acc == in.dt ? dtc.r_acc : c_.acc_n2 / in.dt_acc;
   s_.nis_acc = measurementUpdate(eps, terms, 2, 2, r_acc, &inflated, flags);
@@ -854,6 +856,7 @@ void Ekf21<T>::correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   }
   terms[n++] = {12, {Rm(1, 0), Rm(1, 1), Rm(1, 2)}};
   terms[n++] = {13, {Rm(2, 0), Rm(2, 1), Rm(2, 2)}};
+  monitorMag(Rm * eps, dt);
   bool inflated = false;
   const T r_mag = dt == in.dt ? dtc.r_mag : c_.mag_n2 / dt;
   s_.nis_mag = measurementUpdate(eps, terms, n, 3, r_mag, &inflated, flags);
@@ -1192,6 +1195,61 @@ typename Ekf21<T>::Vec21 Ekf21<T>::state21() const {
   return x;
 }
 
+// The reported covariance. The filter's noise densities are tuned well above the sensor's own (they
+// stand in for linear acceleration and field distortion), so P describes a worse sensor than the one
+// at hand. For one orientation channel observed by one sensor (a random walk of process density q,
+// observed with white noise of density r), the Kalman-Bucy gain is k = √(q_f / r_f) for the assumed
+// densities q_f, r_f, the filter's variance √(q_f r_f), and the variance of its actual error under
+// the true densities q_t, r_t is (q_t + k² r_t) / (2k) = √(q_f r_f) · (q_t/q_f + r_t/r_f) / 2.
+// The rows and columns of η are scaled by that ratio per channel: tilt (accelerometer) and heading
+// (magnetometer; the gyroscope alone in 6D). q_t is the gyroscope's noise measured in the still
+// window; r_t is the white-equivalent density of the innovation, from its running mean square over
+// the channel's correction time constant 1/k (the accelerometer innovation is low-passed with time
+// constant τ; its density at low frequencies is its variance times 2τ + dt).
+template <typename T>
+void Ekf21<T>::monitorAcc(T east, T north, T dt) {
+  if (!(dt > T(0)) || !(p_.acc_noise > 0) || !(p_.gyr_noise > 0)) return;
+  const T e2 = T(0.5) * (east * east + north * north);
+  const T tc = T(p_.acc_noise / p_.gyr_noise) / c_.gravity;  // 1/k of the tilt channel
+  T& ms = s_.noise.acc_ms;
+  ms = ms < T(0) ? e2 : ms + dt / (tc + dt) * (e2 - ms);
+}
+
+template <typename T>
+void Ekf21<T>::monitorMag(const Vec3T& eps_earth, T dt) {
+  const Vec3T& mr = s_.mag_ref_earth;
+  const T mh = std::hypot(mr(0), mr(1));
+  if (!(dt > T(0)) || !(mh > T(0)) || !(p_.mag_noise > 0) || !(p_.gyr_noise > 0)) return;
+  const T across = (eps_earth(0) * mr(1) - eps_earth(1) * mr(0)) / mh;  // along east of the reference
+  const T tc = T(p_.mag_noise / p_.gyr_noise) / mh;                        // 1/k of the heading channel
+  T& ms = s_.noise.mag_ms;
+  ms = ms < T(0) ? across * across : ms + dt / (tc + dt) * (across * across - ms);
+}
+
+template <typename T>
+typename Ekf21<T>::MatP Ekf21<T>::reportedCovariance() const {
+  MatP P = s_.P;
+  if (!s_.initialised || !(p_.gyr_noise > 0)) return P;
+  const T period = s_.rest.dt_mean > T(0) ? s_.rest.dt_mean : s_.last_dt;
+  const T a = s_.rest.gyr_var >= T(0) && period > T(0) ? s_.rest.gyr_var * period / c_.gyr_n2 : T(1);
+  const T acc_period = s_.acc_period > T(0) ? s_.acc_period : period;
+  const T tau = p_.acc_lowpass_tau > 0 ? T(p_.acc_lowpass_tau) : T(0);
+  const T b_acc = s_.noise.acc_ms >= T(0) && c_.acc_n2 > T(0)
+                      ? s_.noise.acc_ms * (T(2) * tau + acc_period) / c_.acc_n2
+                      : T(1);
+  const T mag_period = s_.mag_period > T(0) ? s_.mag_period : period;
+  const T s_tilt = T(0.5) * (a + b_acc);
+  const T s_heading = s_.noise.mag_ms >= T(0) && c_.mag_n2 > T(0)
+                          ? T(0.5) * (a + s_.noise.mag_ms * mag_period / c_.mag_n2)
+                          : a;  // heading unobserved: the gyroscope's random walk alone
+  const Vec3T d(std::sqrt(s_tilt), std::sqrt(s_tilt), std::sqrt(s_heading));
+  for (int i = 0; i < 3; ++i) {
+    P.row(i) *= d(i);
+    P.col(i) *= d(i);
+  }
+  return P;
+}
+
 // ω, a, m are functions of the sample and of [η, x_g, x_a, x_m] (eq. (21), (23), (25)):
 // Σ₂₁ = J P Jᵀ + D, with D the sample's own noise on the ω, a, m rows.
 template <typename T>
@@ -1207,7 +1265,7 @@ typename Ekf21<T>::Mat21 Ekf21<T>::covariance21() const {
   J.template block<3, 3>(12, 6) = I;
   J.template block<3, 3>(15, 9) = -I / c_.gamma_scale;
   J.template block<3, 3>(18, 9) = I;
-  Mat21 S = J * s_.P * J.transpose();
+  Mat21 S = J * reportedCovariance() * J.transpose();
   if (s_.last_dt > T(0)) {
     for (int i = 0; i < 3; ++i) {
       S(3 + i, 3 + i) += c_.gyr_n2 / s_.last_dt;

@@ -181,6 +181,45 @@ TEST(Ekf21Consistency, OrientationNees) {
   EXPECT_GE(frac, 0.90);
 }
 
+// With the default parameters (noise densities tuned far above the simulator's sensor noise), the
+// filter's own covariance is conservative; the reported one (reportedCovariance) must be consistent:
+// mean NEES of the orientation near 3 and ≥ 80 % of the samples inside the 95 % χ²(3) band, on
+// recordings with rest, slow and brisk motion, shaking, a magnetic disturbance, 2–5 g translation
+// bursts and vibration.
+TEST(Ekf21Consistency, ReportedOrientationCovarianceWithDefaults) {
+  for (const char* name : {"still", "slow", "brisk", "shaking", "magdist", "bursts", "vibration"}) {
+    const SimConfig c = simScenario(name);
+    const SimResult sim = simulate(c);
+    Ekf21d f;
+    double nees_sum = 0, own_sum = 0;
+    std::size_t in_band = 0, n = 0;
+    const double lo = 0.2158, hi = 9.348;  // χ²(3) 2.5 % and 97.5 % quantiles
+    for (std::size_t i = 0; i < sim.imu.size(); ++i) {
+      const auto& s = sim.imu[i];
+      f.update(s.gyr_body, s.acc_body, s.mag_body, i == 0 ? 0.0 : 1.0 / c.rate_hz);
+      if (s.t < 10) continue;
+      const Vec3d eta = logQuat(Quatd(sim.truth[i].q_earth_body * f.getState().q_earth_body.conjugate()));
+      const Mat3<double> P = f.orientationCovariance();
+      const double nees = eta.dot(P.ldlt().solve(eta));
+      nees_sum += nees;
+      own_sum += eta.dot(f.covariance().block<3, 3>(0, 0).ldlt().solve(eta));
+      in_band += (nees > lo && nees < hi);
+      ++n;
+    }
+    const double mean = nees_sum / double(n), frac = double(in_band) / double(n);
+    std::printf("%-9s reported: mean NEES %.2f, %.1f %% in the band; the filter's own P: mean NEES %.3f\n", name,
+                mean, 100 * frac, own_sum / double(n));
+    EXPECT_GT(mean, 0.5) << name;
+    EXPECT_LT(mean, 6.0) << name;
+    EXPECT_GE(frac, 0.80) << name;
+    const Ekf21d::MatP reported = f.reportedCovariance();
+    using Mat11 = Eigen::Matrix<double, 11, 11>;
+    const Mat11 own_bias = f.covariance().bottomRightCorner(11, 11);
+    const Mat11 reported_bias = reported.bottomRightCorner(11, 11);
+    EXPECT_EQ(reported_bias, own_bias) << name;  // the bias blocks are the filter's own
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Jacobians against central finite differences.
 

@@ -166,6 +166,14 @@ struct ORIENT_API Ekf21RestDetector {
   T dt_mean = T(0);     ///< s, running mean sample period (gap detection)
 };
 
+/// Running mean squares of the innovations that steer the orientation, for the reported covariance
+/// (Ekf21::reportedCovariance): each is averaged over its channel's correction time constant.
+template <typename T>
+struct ORIENT_API Ekf21NoiseMonitor {
+  T acc_ms = T(-1);  ///< (m/s²)², horizontal earth-frame accelerometer innovation (low-passed); < 0 none yet
+  T mag_ms = T(-1);  ///< µT², magnetometer innovation across the horizontal reference field; < 0 none yet
+};
+
 /// Everything that changes while filtering; getState()/setState() round-trip it exactly.
 template <typename T>
 struct ORIENT_API Ekf21State {
@@ -198,6 +206,7 @@ struct ORIENT_API Ekf21State {
   // --- detectors ---
   Ekf21MagGate<T> mag_gate;
   Ekf21RestDetector<T> rest;
+  Ekf21NoiseMonitor<T> noise;
   Vec3<T> lp_acc_earth = Vec3<T>::Zero();  ///< low-passed specific force, ENU (acc_lowpass_tau); 0 = unset
   T tilt_off_time = T(0);                  ///< s the tilt has been far off the low-passed specific force
   Vec3<T> tilt_onset_bias_gyr = Vec3<T>::Zero();  ///< x_g when the tilt went off (restored on re-acquisition)
@@ -292,9 +301,19 @@ class ORIENT_API Ekf21 {
   const Vec3T& magBias() const { return s_.bias_mag; }     ///< x_m, µT
   const Vec3T& magRefEarth() const { return s_.mag_ref_earth; }  ///< m_n, µT, ENU
   T dipDeg() const;                                              ///< δ in use, degrees
-  const MatP& covariance() const { return s_.P; }  ///< covariance of [η, x_g, x_a, x_m, m_N, m_U]
+  /// The filter's own covariance of [η, x_g, x_a, x_m, m_N, m_U], under its noise model (the tuned
+  /// densities also cover unmodelled motion and field distortion, so it is conservative: on simulated
+  /// recordings its orientation σ is 5–10 times the actual error).
+  const MatP& covariance() const { return s_.P; }
+  /// covariance() with the orientation rows and columns (η) rescaled to the error the filter makes
+  /// under the noise it actually sees: the gyroscope noise measured in the still window and the
+  /// white-equivalent densities of the accelerometer (tilt) and magnetometer (heading) innovations
+  /// (docs/ekf21.md, "The reported covariance"). The bias blocks are the filter's own.
+  MatP reportedCovariance() const;
+  /// The orientation block of reportedCovariance(): covariance of η (rad², earth frame; x, y tilt, z heading).
+  Mat3<T> orientationCovariance() const { return reportedCovariance().template topLeftCorner<3, 3>(); }
   Vec21 state21() const;       ///< eq. (10): [η (=0 after relinearisation), ω, x_g, a, x_a, m, x_m]
-  Mat21 covariance21() const;  ///< covariance of state21(), derived from covariance()
+  Mat21 covariance21() const;  ///< covariance of state21(), derived from reportedCovariance()
   std::uint32_t flags() const { return s_.flags; }
   T nisAcc() const { return s_.nis_acc; }
   T nisMag() const { return s_.nis_mag; }
@@ -383,6 +402,8 @@ class ORIENT_API Ekf21 {
   void correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& dtc, std::uint32_t* flags);
   void correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
   void restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
+  void monitorAcc(T east, T north, T dt);       ///< Ekf21NoiseMonitor::acc_ms (reportedCovariance)
+  void monitorMag(const Vec3T& eps_earth, T dt);  ///< Ekf21NoiseMonitor::mag_ms (reportedCovariance)
   bool healthy(bool full) const;  ///< covariance finite (full: all of it), variances ≥ 0, state finite
   bool headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body, T dt);
   bool tiltReacquire(T dt);
