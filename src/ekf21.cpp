@@ -1221,7 +1221,7 @@ void Ekf21<T>::monitorMag(const Vec3T& eps_earth, T dt) {
   const T mh = std::hypot(mr(0), mr(1));
   if (!(dt > T(0)) || !(mh > T(0)) || !(p_.mag_noise > 0) || !(p_.gyr_noise > 0)) return;
   const T across = (eps_earth(0) * mr(1) - eps_earth(1) * mr(0)) / mh;  // along east of the reference
-  const T tc = T(p_.mag_noise / p_.gyr_noise) / mh;                        // 1/k of the heading channel
+  const T tc = T(p_.mag_noise / p_.gyr_noise) / mh;                     // 1/k of the heading channel
   T& ms = s_.noise.mag_ms;
   ms = ms < T(0) ? across * across : ms + dt / (tc + dt) * (across * across - ms);
 }

@@ -207,8 +207,8 @@ TEST(Ekf21Consistency, ReportedOrientationCovarianceWithDefaults) {
       ++n;
     }
     const double mean = nees_sum / double(n), frac = double(in_band) / double(n);
-    std::printf("%-9s reported: mean NEES %.2f, %.1f %% in the band; the filter's own P: mean NEES %.3f\n", name,
-                mean, 100 * frac, own_sum / double(n));
+    std::printf("%-9s reported: mean NEES %.2f, %.1f %% in the band; the filter's own P: mean NEES %.3f\n",
+                name, mean, 100 * frac, own_sum / double(n));
     EXPECT_GT(mean, 0.5) << name;
     EXPECT_LT(mean, 6.0) << name;
     EXPECT_GE(frac, 0.80) << name;

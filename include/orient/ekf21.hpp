@@ -310,7 +310,8 @@ class ORIENT_API Ekf21 {
   /// white-equivalent densities of the accelerometer (tilt) and magnetometer (heading) innovations
   /// (docs/ekf21.md, "The reported covariance"). The bias blocks are the filter's own.
   MatP reportedCovariance() const;
-  /// The orientation block of reportedCovariance(): covariance of η (rad², earth frame; x, y tilt, z heading).
+  /// The orientation block of reportedCovariance(): covariance of η (rad², earth frame; x, y tilt, z
+  /// heading).
   Mat3<T> orientationCovariance() const { return reportedCovariance().template topLeftCorner<3, 3>(); }
   Vec21 state21() const;       ///< eq. (10): [η (=0 after relinearisation), ω, x_g, a, x_a, m, x_m]
   Mat21 covariance21() const;  ///< covariance of state21(), derived from reportedCovariance()
@@ -402,7 +403,7 @@ class ORIENT_API Ekf21 {
   void correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& dtc, std::uint32_t* flags);
   void correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
   void restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
-  void monitorAcc(T east, T north, T dt);       ///< Ekf21NoiseMonitor::acc_ms (reportedCovariance)
+  void monitorAcc(T east, T north, T dt);         ///< Ekf21NoiseMonitor::acc_ms (reportedCovariance)
   void monitorMag(const Vec3T& eps_earth, T dt);  ///< Ekf21NoiseMonitor::mag_ms (reportedCovariance)
   bool healthy(bool full) const;  ///< covariance finite (full: all of it), variances ≥ 0, state finite
   bool headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body, T dt);

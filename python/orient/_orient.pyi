@@ -120,6 +120,12 @@ class Ekf21:
     def covariance(self) -> ArrayF:
         """14×14 covariance of [η, x_g, x_a, x_m, m_N, m_U]."""
     @property
+    def reported_covariance(self) -> ArrayF:
+        """covariance with the orientation rows rescaled to the error under the measured noise."""
+    @property
+    def orientation_covariance(self) -> ArrayF:
+        """3×3 covariance of η [rad², earth frame], from reported_covariance."""
+    @property
     def state21(self) -> ArrayF: ...
     @property
     def covariance21(self) -> ArrayF: ...

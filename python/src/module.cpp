@@ -1206,11 +1206,18 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
       "covariance", [](PyEkf21& self) { return matToNumpy(self.f.covariance()); },
       "14×14 error covariance of [η (rad, earth frame), x_g, x_a, x_m, m_N, m_U].");
   ekf.def_property_readonly(
+      "reported_covariance", [](PyEkf21& self) { return matToNumpy(self.f.reportedCovariance()); },
+      "covariance with the orientation rows rescaled to the error under the measured noise "
+      "(consistent with the defaults; the bias blocks are the filter's own).");
+  ekf.def_property_readonly(
+      "orientation_covariance", [](PyEkf21& self) { return matToNumpy(self.f.orientationCovariance()); },
+      "3×3 covariance of η [rad², earth frame: x, y tilt, z heading], from reported_covariance.");
+  ekf.def_property_readonly(
       "state21", [](PyEkf21& self) { return matToNumpy(self.f.state21()).attr("reshape")(21); },
       "The paper's 21-state x = [η, ω, x_g, a, x_a, m, x_m] (eq. 10).");
   ekf.def_property_readonly(
       "covariance21", [](PyEkf21& self) { return matToNumpy(self.f.covariance21()); },
-      "21×21 covariance of state21.");
+      "21×21 covariance of state21 (from reported_covariance).");
   ekf.def_property_readonly(
       "flags", [](PyEkf21& self) { return self.f.flags(); }, "Flags of the last sample (FLAG_* bit mask).");
   ekf.def_property_readonly(

@@ -123,6 +123,11 @@ def test_getters_shapes(sim):
     assert f.quaternion.shape == (4,) and abs(np.linalg.norm(f.quaternion) - 1) < 1e-12
     assert f.covariance.shape == (14, 14) and np.allclose(f.covariance, f.covariance.T)
     assert f.covariance21.shape == (21, 21) and f.state21.shape == (21,)
+    rep = f.reported_covariance
+    assert rep.shape == (14, 14) and np.allclose(rep, rep.T)
+    assert np.array_equal(rep[3:, 3:], f.covariance[3:, 3:])  # only the orientation rows are rescaled
+    assert np.array_equal(f.orientation_covariance, rep[:3, :3])
+    assert np.all(np.linalg.eigvalsh(f.orientation_covariance) > 0)
     assert np.allclose(f.rotation_matrix, orient.quat_to_matrix(f.quaternion))
     assert np.allclose(np.degrees(f.euler), f.euler_deg)
     assert f.mag_ref_earth.shape == (3,) and np.isfinite(f.dip_deg)
