@@ -20,6 +20,7 @@ add_library(orient SHARED
   report.cpp
   abi.cpp
   paper21.cpp
+  ekf21_smoother.cpp
   # [sources: add new library sources above this line]
 )
 add_library(orient::orient ALIAS orient)
@@ -48,4 +49,4 @@ target_compile_definitions(orient PUBLIC EIGEN_MAX_STATIC_ALIGN_BYTES=16)
 # g++ keeps some std::sqrt as calls into libm (to set errno for a negative argument) instead of
 # one sqrtsd, on the chain of dependent operations from one sample to the next. The IEEE results
 # are the same.
-set_source_files_properties(ekf21.cpp init.cpp paper21.cpp madgwick.cpp mahony.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
+set_source_files_properties(ekf21.cpp ekf21_smoother.cpp init.cpp paper21.cpp madgwick.cpp mahony.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

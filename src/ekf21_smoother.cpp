@@ -1,0 +1,515 @@
+// Ekf21Smoother: Rauch–Tung–Striebel smoothing over Ekf21's error state (docs/ekf21.md,
+// "Offline smoothing").
+#include "orient/ekf21_smoother.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace orient {
+
+namespace {
+
+using Mat14 = Eigen::Matrix<double, 14, 14>;
+using Vec14 = Eigen::Matrix<double, 14, 1>;
+using Quatd = Quat<double>;
+using Vec3d = Vec3<double>;
+using Mat3d = Mat3<double>;
+
+// The smoothing state of one sample, in double: the nominal state and (optionally) its covariance.
+struct Nominal {
+  Quatd q = Quatd::Identity();
+  Vec3d bg = Vec3d::Zero(), ba = Vec3d::Zero(), bm = Vec3d::Zero(), mn = Vec3d::Zero();
+};
+
+Nominal loadNominal(const Ekf21SmootherRecord& r) {
+  Nominal x;
+  x.q = Quatd(r.q[0], r.q[1], r.q[2], r.q[3]);
+  for (int i = 0; i < 3; ++i) {
+    x.bg(i) = r.bias_gyr[i];
+    x.ba(i) = r.bias_acc[i];
+    x.bm(i) = r.bias_mag[i];
+    x.mn(i) = r.mag_ref[i];
+  }
+  return x;
+}
+
+void storeNominal(const Nominal& x, Ekf21SmootherRecord* r) {
+  const Quatd q = x.q.normalized();
+  r->q[0] = static_cast<float>(q.w());
+  r->q[1] = static_cast<float>(q.x());
+  r->q[2] = static_cast<float>(q.y());
+  r->q[3] = static_cast<float>(q.z());
+  for (int i = 0; i < 3; ++i) {
+    r->bias_gyr[i] = static_cast<float>(x.bg(i));
+    r->bias_acc[i] = static_cast<float>(x.ba(i));
+    r->bias_mag[i] = static_cast<float>(x.bm(i));
+    r->mag_ref[i] = static_cast<float>(x.mn(i));
+  }
+}
+
+void loadP(const Ekf21SmootherRecord& r, Mat14* P) {
+  int n = 0;
+  for (int j = 0; j < 14; ++j) {
+    for (int i = j; i < 14; ++i) {
+      const double v = r.P[n++];
+      (*P)(i, j) = v;
+      (*P)(j, i) = v;
+    }
+  }
+}
+
+void storeP(const Mat14& P, Ekf21SmootherRecord* r) {
+  int n = 0;
+  for (int j = 0; j < 14; ++j) {
+    for (int i = j; i < 14; ++i) r->P[n++] = static_cast<float>(P(i, j));
+  }
+}
+
+void gaussMarkov(double lambda, double rw2, double dt, double* phi, double* q) {
+  if (lambda <= 0.0) {
+    *phi = 1.0;
+    *q = rw2 * dt;
+  } else {
+    *phi = std::exp(-lambda * dt);
+    *q = rw2 * (1.0 - (*phi) * (*phi)) / (2.0 * lambda);
+  }
+}
+
+// In-place Cholesky factor (lower) of a symmetric positive definite 14×14 matrix, with the
+// diagonal's reciprocals in inv_diag. False when a pivot is not positive.
+bool cholesky14(Mat14* A, double* inv_diag) {
+  Mat14& L = *A;
+  for (int j = 0; j < 14; ++j) {
+    double d = L(j, j);
+    for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+    if (!(d > 0.0) || !std::isfinite(d)) return false;
+    const double l = std::sqrt(d);
+    L(j, j) = l;
+    inv_diag[j] = 1.0 / l;
+    for (int i = j + 1; i < 14; ++i) {
+      double s = L(i, j);
+      for (int k = 0; k < j; ++k) s -= L(i, k) * L(j, k);
+      L(i, j) = s * inv_diag[j];
+    }
+  }
+  return true;
+}
+
+// x ← (L Lᵀ)⁻¹ x for a column-block X (14×m), L from cholesky14.
+template <typename Derived>
+void cholSolve(const Mat14& L, const double* inv_diag, Eigen::MatrixBase<Derived>& X) {
+  for (int c = 0; c < X.cols(); ++c) {
+    for (int i = 0; i < 14; ++i) {
+      double s = X(i, c);
+      for (int k = 0; k < i; ++k) s -= L(i, k) * X(k, c);
+      X(i, c) = s * inv_diag[i];
+    }
+    for (int i = 13; i >= 0; --i) {
+      double s = X(i, c);
+      for (int k = i + 1; k < 14; ++k) s -= L(k, i) * X(k, c);
+      X(i, c) = s * inv_diag[i];
+    }
+  }
+}
+
+// The time update of Ekf21 (src/ekf21.cpp, timeUpdate) as a linear map, at the forward pass's
+// linearisation point: the propagated nominal state, F (through A and the φ) and Q.
+struct Transition {
+  Quatd q_prior;                     ///< q̃⁻ of the next sample
+  Mat3d A;                           ///< ∂η'/∂x_g
+  double phi_g, phi_a, phi_m;        ///< bias correlation factors
+  double q_eta, q_g, q_a, q_m, q_r;  ///< diagonal of Q per block
+};
+
+struct Coeffs {
+  double gyr_n2, gyr_sat_n2, gyr_rw2, acc_rw2, mag_rw2, ref_rw2;
+  double lg, la, lm;
+};
+
+Transition transition(const Coeffs& c, const Nominal& post, const Ekf21SmootherRecord& next) {
+  Transition t;
+  const double dt = next.dt;
+  const Vec3d gyr(next.gyr[0], next.gyr[1], next.gyr[2]);
+  const Vec3d phi = (gyr - post.bg) * dt;
+  Quatd q = post.q * expQuat<double>(phi);
+  q.normalize();
+  t.q_prior = q;
+  const Mat3d R = q.toRotationMatrix();
+  t.A = (-dt) * R * rightJacobian<double>(phi);
+  gaussMarkov(c.lg, c.gyr_rw2, dt, &t.phi_g, &t.q_g);
+  gaussMarkov(c.la, c.acc_rw2, dt, &t.phi_a, &t.q_a);
+  gaussMarkov(c.lm, c.mag_rw2, dt, &t.phi_m, &t.q_m);
+  t.q_eta = ((next.flags & kFlagGyrSaturated) != 0 ? c.gyr_sat_n2 : c.gyr_n2) * dt;
+  t.q_r = c.ref_rw2 * dt;
+  return t;
+}
+
+// F X for a 14×m block X (F = I except the η rows: + A X_g, and the φ on the bias rows).
+template <typename Derived>
+void applyF(const Transition& t, Eigen::MatrixBase<Derived>& X) {
+  X.template topRows<3>() += t.A * X.template middleRows<3>(3);
+  X.template middleRows<3>(3) *= t.phi_g;
+  X.template middleRows<3>(6) *= t.phi_a;
+  X.template middleRows<3>(9) *= t.phi_m;
+}
+
+// Fᵀ y
+Vec14 applyFt(const Transition& t, const Vec14& y) {
+  Vec14 u = y;
+  u.segment<3>(3) = t.phi_g * y.segment<3>(3) + t.A.transpose() * y.head<3>();
+  u.segment<3>(6) *= t.phi_a;
+  u.segment<3>(9) *= t.phi_m;
+  return u;
+}
+
+// P⁻ = F P Fᵀ + Q
+Mat14 propagate(const Transition& t, const Mat14& P) {
+  Mat14 FP = P;
+  applyF(t, FP);
+  Mat14 FPFt = FP.transpose();  // (F P)ᵀ = P Fᵀ; F (P Fᵀ) = F P Fᵀ
+  applyF(t, FPFt);
+  for (int i = 0; i < 3; ++i) {
+    FPFt(i, i) += t.q_eta;
+    FPFt(3 + i, 3 + i) += t.q_g;
+    FPFt(6 + i, 6 + i) += t.q_a;
+    FPFt(9 + i, 9 + i) += t.q_m;
+  }
+  FPFt(12, 12) += t.q_r;
+  FPFt(13, 13) += t.q_r;
+  return FPFt;
+}
+
+}  // namespace
+
+template <typename T>
+Ekf21Smoother<T>::Ekf21Smoother(const Ekf21Params& params, const Ekf21SmootherOptions& options)
+    : f_(params), opt_(options) {}
+
+template <typename T>
+void Ekf21Smoother<T>::reserve(std::size_t n) {
+  if (opt_.max_samples > 0 && n > opt_.max_samples) {
+    throw std::length_error("Ekf21Smoother: " + std::to_string(n) + " samples exceed max_samples = " +
+                            std::to_string(opt_.max_samples) + " (" + std::to_string(kBytesPerSample) +
+                            " bytes per sample)");
+  }
+  rec_.reserve(n);
+}
+
+template <typename T>
+std::uint32_t Ekf21Smoother<T>::update(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, T dt) {
+  if (smoothed_) throw std::logic_error("Ekf21Smoother::update after smooth(): call clear() first");
+  if (opt_.max_samples > 0 && rec_.size() >= opt_.max_samples) reserve(rec_.size() + 1);
+  return append(f_.update(gyr, acc, mag, dt));
+}
+
+template <typename T>
+std::uint32_t Ekf21Smoother<T>::update(const Vec3T& gyr, const Vec3T& acc, T dt) {
+  if (smoothed_) throw std::logic_error("Ekf21Smoother::update after smooth(): call clear() first");
+  if (opt_.max_samples > 0 && rec_.size() >= opt_.max_samples) reserve(rec_.size() + 1);
+  return append(f_.update(gyr, acc, dt));
+}
+
+template <typename T>
+std::uint32_t Ekf21Smoother<T>::append(std::uint32_t flags) {
+  const Ekf21State<T>& s = f_.getState();
+  const Ekf21Params& p = f_.params();
+  Ekf21SmootherRecord r;
+  r.q[0] = static_cast<float>(s.q_earth_body.w());
+  r.q[1] = static_cast<float>(s.q_earth_body.x());
+  r.q[2] = static_cast<float>(s.q_earth_body.y());
+  r.q[3] = static_cast<float>(s.q_earth_body.z());
+  for (int i = 0; i < 3; ++i) {
+    r.bias_gyr[i] = static_cast<float>(s.bias_gyr(i));
+    r.bias_acc[i] = static_cast<float>(s.bias_acc(i));
+    r.bias_mag[i] = static_cast<float>(s.bias_mag(i));
+    r.mag_ref[i] = static_cast<float>(s.mag_ref_earth(i));
+    r.gyr[i] = static_cast<float>(s.last_gyr(i));
+  }
+  int n = 0;
+  for (int j = 0; j < 14; ++j) {
+    for (int i = j; i < 14; ++i) r.P[n++] = static_cast<float>(s.P(i, j));
+  }
+  r.dt = static_cast<float>(s.last_dt);
+  r.flags = flags;
+  // The tie to the previous sample. A new field reference (mag_accept_time) carries no flag: it is
+  // the only way the gate's timer returns from "off" to 0 with ok_time set to its initial 1e9.
+  std::uint32_t link = kLinkTransition;
+  if (rec_.empty() || !s.initialised || !prev_initialised_) {
+    link = kLinkBreak;
+  } else if ((flags & kFlagRejected) != 0) {
+    link = kLinkSame;
+  } else if ((flags & kFlagReinitialised) != 0 || !(s.last_dt <= T(p.max_dt)) ||
+             (!prev_init_done_ && s.init_done && s.init.win_time >= T(p.init_window)) ||
+             (prev_mag_bad_time_ > T(0) && s.mag_gate.bad_time == T(0) && s.mag_gate.ok_time == T(1e9))) {
+    link = kLinkBreak;
+  }
+  r.link = link;
+  rec_.push_back(r);
+  prev_initialised_ = s.initialised;
+  prev_init_done_ = s.init_done;
+  prev_mag_bad_time_ = s.mag_gate.bad_time;
+  return flags;
+}
+
+template <typename T>
+void Ekf21Smoother<T>::clear() {
+  rec_.clear();
+  f_.reset();
+  smoothed_ = false;
+  prev_mag_bad_time_ = T(0);
+  prev_init_done_ = false;
+  prev_initialised_ = false;
+}
+
+template <typename T>
+std::size_t Ekf21Smoother<T>::segments() const {
+  std::size_t n = 0;
+  for (const auto& r : rec_) n += r.link == kLinkBreak ? 1 : 0;
+  return n;
+}
+
+// The backward pass. With x⁺_k, P⁺_k the forward posterior of sample k (η = 0: the filter
+// relinearises after each update) and x⁻_{k+1} = f(x⁺_k), P⁻_{k+1} = F P⁺_k Fᵀ + Q its propagation
+// to the next sample, the smoothed estimate of sample k + 1, x^s_{k+1}, differs from the prior by
+//   δ_{k+1} = x^s_{k+1} ⊖ x⁻_{k+1} = [Log(q^s q̃⁻⁻¹), x_g^s − x_g⁻, ...]
+// in the error coordinates of that prior, and
+//   δx_k = G_k δ_{k+1},  G_k = P⁺_k Fᵀ (P⁻_{k+1})⁻¹,   x^s_k = x⁺_k ⊕ δx_k,
+//   P^s_k = P⁺_k + G_k (P^s_{k+1} − P⁻_{k+1}) G_kᵀ   (options.covariance).
+// δx_k is evaluated as P⁺_k Fᵀ y with P⁻_{k+1} y = δ_{k+1} (one Cholesky factor, two
+// substitutions), so the mean alone costs no 14×14 product. P^s_{k+1} is taken in the
+// coordinates of the prior (the reparametrisation between the two is I up to |δη|).
+template <typename T>
+void Ekf21Smoother<T>::smooth() {
+  if (smoothed_) return;
+  const Ekf21Params& p = f_.params();
+  Coeffs c{};
+  c.gyr_n2 = p.gyr_noise * p.gyr_noise;
+  c.gyr_sat_n2 = p.gyr_saturated_noise * p.gyr_saturated_noise;
+  c.gyr_rw2 = p.gyr_bias_rw * p.gyr_bias_rw;
+  c.acc_rw2 = p.acc_bias_rw * p.acc_bias_rw;
+  c.mag_rw2 = p.mag_bias_rw * p.mag_bias_rw;
+  c.ref_rw2 = p.mag_ref_rw * p.mag_ref_rw;
+  c.lg = p.gyr_bias_lambda;
+  c.la = p.acc_bias_lambda;
+  c.lm = p.mag_bias_lambda;
+  const bool with_cov = opt_.covariance;
+  const std::size_t n = rec_.size();
+  Nominal xs;  // smoothed state of sample k (the loop's "next" when it treats k − 1)
+  Mat14 Ps;
+  Mat14 Pf, L;
+  double inv_diag[14];
+  if (n > 0) {
+    xs = loadNominal(rec_[n - 1]);
+    if (with_cov) loadP(rec_[n - 1], &Ps);
+  }
+  for (std::size_t k = n - 1; k >= 1 && k < n; --k) {
+    const Ekf21SmootherRecord& next = rec_[k];
+    Ekf21SmootherRecord& cur = rec_[k - 1];
+    if (next.link == kLinkSame) {
+      storeNominal(xs, &cur);
+      if (with_cov) storeP(Ps, &cur);
+      continue;
+    }
+    const Nominal xf = loadNominal(cur);
+    if (next.link == kLinkBreak) {
+      xs = xf;
+      if (with_cov) loadP(cur, &Ps);
+      continue;
+    }
+    loadP(cur, &Pf);
+    const Transition t = transition(c, xf, next);
+    const Mat14 Pprior = propagate(t, Pf);
+    L = Pprior;
+    if (!cholesky14(&L, inv_diag)) {
+      // A prior that is not positive definite (single-precision rounding of a nearly singular P⁺):
+      // cut the chain here rather than use it.
+      xs = xf;
+      if (with_cov) Ps = Pf;
+      continue;
+    }
+    Vec14 d;
+    d.head<3>() = logQuat<double>(xs.q * t.q_prior.conjugate());
+    d.segment<3>(3) = xs.bg - xf.bg;
+    d.segment<3>(6) = xs.ba - xf.ba;
+    d.segment<3>(9) = xs.bm - xf.bm;
+    d(12) = xs.mn(1) - xf.mn(1);
+    d(13) = xs.mn(2) - xf.mn(2);
+    Vec14 y = d;
+    cholSolve(L, inv_diag, y);
+    const Vec14 dx = Pf * applyFt(t, y);
+    Nominal xn;
+    xn.q = expQuat<double>(Vec3d(dx.head<3>())) * xf.q;
+    xn.q.normalize();
+    xn.bg = xf.bg + dx.segment<3>(3);
+    xn.ba = xf.ba + dx.segment<3>(6);
+    xn.bm = xf.bm + dx.segment<3>(9);
+    xn.mn = xf.mn;
+    xn.mn(1) += dx(12);
+    xn.mn(2) += dx(13);
+    if (with_cov) {
+      // Gᵀ = (P⁻)⁻¹ F P⁺
+      Mat14 Gt = Pf;
+      applyF(t, Gt);
+      cholSolve(L, inv_diag, Gt);
+      const Mat14 D = Ps - Pprior;
+      Mat14 Pn = Pf;
+      Pn.noalias() += Gt.transpose() * (D * Gt);
+      Ps = 0.5 * (Pn + Pn.transpose());
+      storeP(Ps, &cur);
+    }
+    xs = xn;
+    storeNominal(xs, &cur);
+  }
+  smoothed_ = true;
+}
+
+template <typename T>
+typename Ekf21Smoother<T>::QuatT Ekf21Smoother<T>::quaternionEnuState(std::size_t k) const {
+  const Ekf21SmootherRecord& r = rec_.at(k);
+  return QuatT(T(r.q[0]), T(r.q[1]), T(r.q[2]), T(r.q[3])).normalized();
+}
+
+template <typename T>
+typename Ekf21Smoother<T>::QuatT Ekf21Smoother<T>::quaternion(std::size_t k) const {
+  const Ekf21SmootherRecord& r = rec_.at(k);
+  const Ekf21Params& p = f_.params();
+  QuatT q = quaternionEnuState(k);
+  if (p.gyr_latency > 0.0 && (r.flags & kFlagRejected) == 0) {
+    const Vec3T rate = Vec3T(T(r.gyr[0]), T(r.gyr[1]), T(r.gyr[2])) - gyrBias(k);
+    q = (q * expQuat<T>(Vec3T(rate * T(p.gyr_latency)))).normalized();
+  }
+  if (p.frame == Frame::NED) q = enuToNed(q);
+  return canonical(q);
+}
+
+template <typename T>
+typename Ekf21Smoother<T>::Vec3T Ekf21Smoother<T>::gyrBias(std::size_t k) const {
+  const auto& r = rec_.at(k);
+  return Vec3T(T(r.bias_gyr[0]), T(r.bias_gyr[1]), T(r.bias_gyr[2]));
+}
+
+template <typename T>
+typename Ekf21Smoother<T>::Vec3T Ekf21Smoother<T>::accBias(std::size_t k) const {
+  const auto& r = rec_.at(k);
+  return Vec3T(T(r.bias_acc[0]), T(r.bias_acc[1]), T(r.bias_acc[2]));
+}
+
+template <typename T>
+typename Ekf21Smoother<T>::Vec3T Ekf21Smoother<T>::magBias(std::size_t k) const {
+  const auto& r = rec_.at(k);
+  return Vec3T(T(r.bias_mag[0]), T(r.bias_mag[1]), T(r.bias_mag[2]));
+}
+
+template <typename T>
+typename Ekf21Smoother<T>::Vec3T Ekf21Smoother<T>::magRefEarth(std::size_t k) const {
+  const auto& r = rec_.at(k);
+  return Vec3T(T(r.mag_ref[0]), T(r.mag_ref[1]), T(r.mag_ref[2]));
+}
+
+template <typename T>
+typename Ekf21Smoother<T>::MatP Ekf21Smoother<T>::covariance(std::size_t k) const {
+  Mat14 P;
+  loadP(rec_.at(k), &P);
+  return P.cast<T>();
+}
+
+template <typename T>
+std::uint32_t Ekf21Smoother<T>::flags(std::size_t k) const {
+  return rec_.at(k).flags;
+}
+
+template <typename T>
+void ekf21SmoothBatch(const Ekf21Params& params, const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<T>& out,
+                      const Ekf21SmootherOptions& options) {
+  using V3 = Vec3<T>;
+  // The size checks of updateBatch, on an empty run of it.
+  {
+    Ekf21<T> probe(params);
+    if (in.gyr_body.size() % 3 != 0) throw std::invalid_argument("ekf21SmoothBatch: gyr size not 3N");
+    const std::size_t n3 = in.gyr_body.size();
+    if (in.acc_body.size() != n3 || (!in.mag_body.empty() && in.mag_body.size() != n3) ||
+        (!in.t.empty() && in.t.size() * 3 != n3)) {
+      probe.updateBatch(in, Ekf21BatchOutput<T>{});  // throws with the message naming the input
+    }
+  }
+  const std::size_t n = in.gyr_body.size() / 3;
+  auto check = [n](std::size_t got, std::size_t per, const char* what) {
+    if (got == 0 || got == per * n) return;
+    throw std::invalid_argument(std::string("ekf21SmoothBatch: ") + what + " has " + std::to_string(got) +
+                                " values, expected " + std::to_string(per * n));
+  };
+  check(out.quat.size(), 4, "quat");
+  check(out.euler_deg.size(), 3, "euler_deg");
+  check(out.rate_body.size(), 3, "rate_body");
+  check(out.lin_acc_body.size(), 3, "lin_acc_body");
+  check(out.field_body.size(), 3, "field_body");
+  check(out.bias_gyr.size(), 3, "bias_gyr");
+  check(out.bias_acc.size(), 3, "bias_acc");
+  check(out.bias_mag.size(), 3, "bias_mag");
+  check(out.flags.size(), 1, "flags");
+  if (in.t.empty() && !(in.dt > T(0))) throw std::invalid_argument("ekf21SmoothBatch: need t or dt > 0");
+  Ekf21Smoother<T> sm(params, options);
+  sm.reserve(n);
+  const bool has_mag = !in.mag_body.empty();
+  auto at = [](std::span<const T> s, std::size_t i) { return V3(s[3 * i], s[3 * i + 1], s[3 * i + 2]); };
+  for (std::size_t i = 0; i < n; ++i) {
+    const T dt = in.t.empty() ? in.dt : (i == 0 ? T(0) : in.t[i] - in.t[i - 1]);
+    if (has_mag) {
+      sm.update(at(in.gyr_body, i), at(in.acc_body, i), at(in.mag_body, i), dt);
+    } else {
+      sm.update(at(in.gyr_body, i), at(in.acc_body, i), dt);
+    }
+  }
+  sm.smooth();
+  const T g = T(params.gravity);
+  const T gamma_scale = T(1.0 - params.gamma * params.gamma);
+  auto put3 = [](std::span<T> dst, std::size_t i, const V3& v) {
+    if (!dst.empty()) {
+      dst[3 * i] = v(0);
+      dst[3 * i + 1] = v(1);
+      dst[3 * i + 2] = v(2);
+    }
+  };
+  const T nan = std::numeric_limits<T>::quiet_NaN();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!out.quat.empty() || !out.euler_deg.empty()) {
+      const Quat<T> q = sm.quaternion(i);
+      if (!out.quat.empty()) {
+        out.quat[4 * i] = q.w();
+        out.quat[4 * i + 1] = q.x();
+        out.quat[4 * i + 2] = q.y();
+        out.quat[4 * i + 3] = q.z();
+      }
+      if (!out.euler_deg.empty()) put3(out.euler_deg, i, V3(quatToEuler(q).unaryExpr([](T r) { return rad2deg(r); })));
+    }
+    const V3 bg = sm.gyrBias(i), ba = sm.accBias(i), bm = sm.magBias(i);
+    put3(out.rate_body, i, V3(at(in.gyr_body, i) - bg));
+    if (!out.lin_acc_body.empty()) {
+      const V3 a = at(in.acc_body, i);
+      const Mat3<T> R = sm.quaternionEnuState(i).toRotationMatrix();
+      const bool ok = a.allFinite() && a.squaredNorm() > T(0);
+      put3(out.lin_acc_body, i, ok ? V3(a - ba - g * R.row(2).transpose()) : V3::Constant(nan));
+    }
+    if (!out.field_body.empty()) {
+      const V3 m = has_mag ? at(in.mag_body, i) : V3::Constant(nan);
+      const bool ok = m.allFinite() && m.squaredNorm() > T(0);
+      put3(out.field_body, i, ok ? V3((m - bm) / gamma_scale) : V3::Constant(nan));
+    }
+    put3(out.bias_gyr, i, bg);
+    put3(out.bias_acc, i, ba);
+    put3(out.bias_mag, i, bm);
+    if (!out.flags.empty()) out.flags[i] = sm.flags(i);
+  }
+}
+
+template class Ekf21Smoother<double>;
+template class Ekf21Smoother<float>;
+template ORIENT_API void ekf21SmoothBatch<double>(const Ekf21Params&, const Ekf21BatchInput<double>&,
+                                                  const Ekf21BatchOutput<double>&, const Ekf21SmootherOptions&);
+template ORIENT_API void ekf21SmoothBatch<float>(const Ekf21Params&, const Ekf21BatchInput<float>&,
+                                                 const Ekf21BatchOutput<float>&, const Ekf21SmootherOptions&);
+
+}  // namespace orient
