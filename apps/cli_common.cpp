@@ -187,6 +187,19 @@ FilterConfig resolveFilter(const FilterOptions& o) {
   return c;
 }
 
+void applySmootherDefaults(FilterConfig& c, const FilterOptions& o) {
+  if (c.kind != FilterKind::Ekf21 || c.ekf21.model != Ekf21Model::Compact)
+    throw UsageError("--smooth needs --filter ekf21 with the compact model (not paper21, madgwick, mahony)");
+  bool given = false;
+  for (const auto& s : o.sets) given = given || s.rfind("mag_bias_sigma0", 0) == 0;
+  if (!o.params_file.empty()) {
+    std::ifstream f(o.params_file);
+    const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    given = given || text.find("\"mag_bias_sigma0\"") != std::string::npos;
+  }
+  if (!given) c.ekf21.mag_bias_sigma0 = kSmootherMagBiasSigma0;
+}
+
 const std::vector<std::string>& estimateColumns(bool legacy) {
   static const std::vector<std::string> cols = {"t",  // in s
                                                 "qw",
@@ -246,14 +259,22 @@ std::string estimateColumnsHelp() {
          "bias_gyr). See docs/cli.md.\n";
 }
 
-Estimator::Estimator(const FilterConfig& cfg) : cfg_(cfg) {
+Estimator::Estimator(const FilterConfig& cfg, bool smooth) : cfg_(cfg) {
+  if (smooth && (cfg_.kind != FilterKind::Ekf21 || cfg_.ekf21.model != Ekf21Model::Compact))
+    throw UsageError("--smooth needs --filter ekf21 with the compact model (not paper21, madgwick, mahony)");
   switch (cfg_.kind) {
     case FilterKind::Ekf21:
       if (cfg_.ekf21.model == Ekf21Model::Paper21) {
         paper21_ = std::make_unique<Paper21d>(cfg_.ekf21, cfg_.paper21);
         if (cfg_.q0) paper21_->setInitialOrientation(*cfg_.q0);
       } else {
-        ekf_ = std::make_unique<Ekf21d>(cfg_.ekf21);
+        if (smooth) {
+          smoother_ = std::make_unique<Ekf21Smootherd>(cfg_.ekf21);
+          ekf_ = &smoother_->filter();
+        } else {
+          ekf_own_ = std::make_unique<Ekf21d>(cfg_.ekf21);
+          ekf_ = ekf_own_.get();
+        }
         if (cfg_.q0) ekf_->setInitialOrientation(*cfg_.q0);
       }
       break;
@@ -270,7 +291,10 @@ Estimator::Estimator(const FilterConfig& cfg) : cfg_(cfg) {
 
 std::uint32_t Estimator::update(const ImuSample& s, double dt) {
   std::uint32_t flags = 0;
-  if (ekf_) {
+  if (smoother_) {
+    flags = s.has_mag ? smoother_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
+                      : smoother_->update(s.gyr_body, s.acc_body, dt);
+  } else if (ekf_) {
     flags = s.has_mag ? ekf_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
                       : ekf_->update(s.gyr_body, s.acc_body, dt);
   } else if (paper21_) {

@@ -22,6 +22,7 @@
 
 #include "orient/calibration.hpp"
 #include "orient/ekf21.hpp"
+#include "orient/ekf21_smoother.hpp"
 #include "orient/evaluate.hpp"
 #include "orient/io.hpp"
 #include "orient/madgwick.hpp"
@@ -92,6 +93,9 @@ struct FilterConfig {
 };
 /// Apply --params (file first), then every --set in order, then --frame. Throws UsageError / IoError.
 FilterConfig resolveFilter(const FilterOptions& o);
+/// --smooth: the compact ekf21 only (UsageError otherwise); mag_bias_sigma0 becomes
+/// kSmootherMagBiasSigma0 unless --set or the --params file gives it.
+void applySmootherDefaults(FilterConfig& c, const FilterOptions& o);
 FilterKind parseFilterKind(std::string_view s);
 using orient::filterName;
 
@@ -106,7 +110,10 @@ inline constexpr std::size_t kNumEstimateColumns = 27;
 /// One of the three filters behind a common per-sample interface producing output rows.
 class Estimator {
  public:
-  explicit Estimator(const FilterConfig& cfg);
+  /// smooth: the Ekf21 runs inside an Ekf21Smoother that records every sample (compact ekf21 only).
+  explicit Estimator(const FilterConfig& cfg, bool smooth = false);
+  /// The smoother (nullptr unless constructed with smooth).
+  [[nodiscard]] Ekf21Smootherd* smoother() { return smoother_.get(); }
   /// Feed one sample (SI, body frame); dt in s (0 for the first). Returns the row's flags.
   std::uint32_t update(const ImuSample& s, double dt);
   /// A sample skipped without calling the filter: flags = kFlagRejected plus the sticky bits.
@@ -120,7 +127,9 @@ class Estimator {
 
  private:
   FilterConfig cfg_;
-  std::unique_ptr<Ekf21d> ekf_;
+  std::unique_ptr<Ekf21d> ekf_own_;
+  std::unique_ptr<Ekf21Smootherd> smoother_;
+  Ekf21d* ekf_ = nullptr;  ///< ekf_own_ or the smoother's filter
   std::unique_ptr<Paper21d> paper21_;
   std::unique_ptr<Madgwick<double>> madgwick_;
   std::unique_ptr<Mahony<double>> mahony_;

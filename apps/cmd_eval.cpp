@@ -25,6 +25,7 @@ struct EvalCliOptions {
   std::vector<std::string> trials;
   unsigned threads = 0;
   bool no_mag = false;
+  bool smooth = false;
   bool quiet = false;
   /// Options that only apply with --dataset (they choose and run a filter), to refuse them otherwise.
   std::vector<CLI::Option*> dataset_only;
@@ -129,20 +130,24 @@ void evalDataset(const EvalCliOptions& o) {
   if (!o.estimate.empty()) throw UsageError("--dataset takes no positional arguments");
   checkStdoutUse(o);
   if (o.series == "-") throw UsageError("with --dataset, --series is a folder, not '-'");
-  const FilterConfig fc = resolveFilter(o.filter);
-  const orient::FilterConfig cfg = toLibConfig(fc, o.no_mag);
+  FilterConfig fc = resolveFilter(o.filter);
+  if (o.smooth) applySmootherDefaults(fc, o.filter);
+  orient::FilterConfig cfg = toLibConfig(fc, o.no_mag);
+  cfg.smooth = o.smooth;
   EvalOptions eo;
   eo.threads = o.threads;
   eo.keep_series = !o.series.empty();
   const DatasetEvaluation ev = evaluateDatasetDir(o.dataset, o.trials, cfg, eo);
   if (ev.trials.empty()) throw DataError(o.dataset, "no trial file of trials.json found in this folder");
   if (showTable(o)) {
-    std::cout << fmt::format("filter {}: {} trials ({} listed trials absent), mean RMSE in degrees\n",
-                             filterName(cfg.kind), ev.trials.size(), ev.missing.size());
+    std::cout << fmt::format("filter {}{}: {} trials ({} listed trials absent), mean RMSE in degrees\n",
+                             filterName(cfg.kind), cfg.smooth ? " (smoothed)" : "", ev.trials.size(),
+                             ev.missing.size());
     std::cout << formatEvaluationTable(ev);
     std::cout.flush();
   }
-  if (!o.json.empty()) writeTextFile(o.json, evaluationJson(ev, filterName(cfg.kind)) + "\n");
+  const std::string name = std::string(filterName(cfg.kind)) + (cfg.smooth ? "+smooth" : "");
+  if (!o.json.empty()) writeTextFile(o.json, evaluationJson(ev, name) + "\n");
   if (!o.csv.empty()) {
     if (o.csv == "-") {
       writeEvaluationCsv(ev, std::cout);
@@ -190,6 +195,10 @@ void registerEval(CLI::App& app) {
           ->default_val(0));
   o->dataset_only.push_back(
       sub->add_flag("--no-mag", o->no_mag, "6D: run the filters without the magnetometer"));
+  o->dataset_only.push_back(sub->add_flag(
+      "--smooth", o->smooth,
+      "Score the offline smoother (ekf21 forward, then Rauch-Tung-Striebel backward over each trial) "
+      "instead of the causal filter"));
   for (CLI::Option* opt : o->dataset_only) opt->group("With --dataset only");
   sub->add_option("--json", o->json,
                   "Write the scores as JSON to this file ('-' = stdout, then the only output there). Pair: "

@@ -64,6 +64,7 @@ struct RunOptions {
   std::string precision = "exact";
   std::string output_columns = "all";
   unsigned jobs = 1;
+  bool smooth = false;  ///< --smooth: whole recording, forward filter then RTS backward
 };
 
 // ---- output columns ---------------------------------------------------------------------------------
@@ -471,7 +472,13 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
   }
   RowPipe pipe(*sink, sel, !live);
   if (live) stopLiveInputOnSignal();
-  Estimator est(fc);
+  Estimator est(fc, o.smooth);
+  // --smooth: the rows are kept (with the raw acc and mag their lin_acc and field columns are
+  // recomputed from) until the backward pass has run; `smoothed_at` is the smoother's sample of
+  // each kept row (SIZE_MAX: a row the filter never saw, its time stamp being bad).
+  std::vector<std::array<double, kNumEstimateColumns>> kept_rows;
+  std::vector<std::array<double, 6>> kept_raw;
+  std::vector<std::size_t> smoothed_at;
   Progress progress(!multi && !o.no_progress && !live);
 
   TimeStats ts(o.in.rate_hz > 0 ? 1.0 / o.in.rate_hz : 0.0);
@@ -527,10 +534,48 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
     if ((n - 1) % o.out.every == 0) {
       row[0] = s.t;
       est.fillRow(row, flags);
-      pipe.push(row);
+      if (o.smooth) {
+        kept_rows.push_back(row);
+        kept_raw.push_back({s.acc_body(0), s.acc_body(1), s.acc_body(2), s.mag_body(0), s.mag_body(1),
+                            s.mag_body(2)});
+        smoothed_at.push_back(time_ok ? est.smoother()->size() - 1 : SIZE_MAX);
+      } else {
+        pipe.push(row);
+      }
       ++written;
     }
     progress.update(src->progress(), n);
+  }
+  if (o.smooth) {
+    Ekf21Smootherd& sm = *est.smoother();
+    sm.smooth();
+    const double g = fc.ekf21.gravity, gamma_scale = 1.0 - fc.ekf21.gamma * fc.ekf21.gamma;
+    for (std::size_t r = 0; r < kept_rows.size(); ++r) {
+      auto& out = kept_rows[r];
+      const std::size_t k = smoothed_at[r];
+      if (k != SIZE_MAX) {
+        const Quat<double> q = sm.quaternion(k);
+        const Vec3<double> rpy = quatToEuler(q);
+        out[1] = q.w();
+        out[2] = q.x();
+        out[3] = q.y();
+        out[4] = q.z();
+        for (int i = 0; i < 3; ++i) out[static_cast<std::size_t>(5 + i)] = rad2deg(rpy(i));
+        const Vec3<double> bg = sm.gyrBias(k), ba = sm.accBias(k), bm = sm.magBias(k);
+        const Vec3<double> up = sm.quaternionEnuState(k).toRotationMatrix().row(2).transpose();
+        const Ekf21SmootherRecord& rec = sm.record(k);
+        for (std::size_t i = 0; i < 3; ++i) {
+          const auto ii = static_cast<Eigen::Index>(i);
+          out[8 + i] = static_cast<double>(rec.gyr[i]) - bg(ii);
+          if (!std::isnan(out[11 + i])) out[11 + i] = kept_raw[r][i] - ba(ii) - g * up(ii);
+          if (!std::isnan(out[14 + i])) out[14 + i] = (kept_raw[r][3 + i] - bm(ii)) / gamma_scale;
+          out[17 + i] = bg(ii);
+          out[20 + i] = ba(ii);
+          if (!std::isnan(out[23 + i])) out[23 + i] = bm(ii);
+        }
+      }
+      pipe.push(out);
+    }
   }
   pipe.finish();
   progress.finish();
@@ -695,7 +740,8 @@ void runMany(const RunOptions& o, const std::vector<std::string>& files) {
                       "run them separately",
                       it->second, f, outs.back()));
   }
-  const FilterConfig fc = resolveFilter(o.filter);
+  FilterConfig fc = resolveFilter(o.filter);
+  if (o.smooth) applySmootherDefaults(fc, o.filter);
   const Selection sel = parseOutputColumns(o.output_columns, o.legacy_columns);
   std::optional<Calibration> cal;
   if (!o.calibration.empty()) cal = loadCalibrationFile(o.calibration);
@@ -771,7 +817,8 @@ void runCommand(const RunOptions& o) {
     return;
   }
   if (files.empty()) throw UsageError("orient run: no input");
-  const FilterConfig fc = resolveFilter(o.filter);
+  FilterConfig fc = resolveFilter(o.filter);
+  if (o.smooth) applySmootherDefaults(fc, o.filter);
   const Selection sel = parseOutputColumns(o.output_columns, o.legacy_columns);
   std::optional<Calibration> cal;
   if (!o.calibration.empty()) cal = loadCalibrationFile(o.calibration);
@@ -823,6 +870,10 @@ void registerRun(CLI::App& app) {
          "fail (exit 3 naming file and line)")
       ->default_str("skip")
       ->check(CLI::IsMember({"skip", "fail"}));
+  sub->add_flag("--smooth", o->smooth,
+                "Offline smoothing (ekf21 only): run the filter over the whole recording, then a "
+                "Rauch-Tung-Striebel pass backwards; every row then uses the samples after it too. Rows are "
+                "written at the end; memory about 0.8 kB per sample (docs/ekf21.md)");
   sub->add_flag("-q,--quiet", o->quiet, "No summary on stderr");
   sub->add_flag("--no-progress", o->no_progress, "No progress bar (it is only shown on a terminal anyway)");
   sub->add_option("--calibration", o->calibration,

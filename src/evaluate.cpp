@@ -1,6 +1,8 @@
 // orient — filter evaluation on BROAD-layout datasets and orientation files (see evaluate.hpp).
 #include "orient/evaluate.hpp"
 
+#include "orient/ekf21_smoother.hpp"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -100,11 +102,31 @@ std::vector<Quat<double>> runFilter(const FilterConfig& config, const BroadTrial
       out[i] = filter.quaternion();
     }
   };
+  if (config.smooth && (config.kind != FilterKind::Ekf21 || config.ekf.model != Ekf21Model::Compact)) {
+    throw UsageError("smoothing is implemented for the compact ekf21 filter only (not " +
+                     std::string(config.kind == FilterKind::Ekf21 ? "model paper21" : filterName(config.kind)) +
+                     ")");
+  }
   switch (config.kind) {
     case FilterKind::Ekf21: {
       Ekf21Params p = config.ekf;
       p.frame = Frame::ENU;
-      if (p.model == Ekf21Model::Paper21) {
+      if (config.smooth) {
+        Ekf21Smootherd sm(p);
+        sm.reserve(n);
+        for (std::size_t i = 0; i < n; ++i) {
+          const Vec3<double> g = trial.imu_gyr.row(static_cast<Eigen::Index>(i)).transpose();
+          const Vec3<double> a = trial.imu_acc.row(static_cast<Eigen::Index>(i)).transpose();
+          if (config.use_mag) {
+            const Vec3<double> m = trial.imu_mag.row(static_cast<Eigen::Index>(i)).transpose();
+            sm.update(g, a, m, dt);
+          } else {
+            sm.update(g, a, dt);
+          }
+        }
+        sm.smooth();
+        for (std::size_t i = 0; i < n; ++i) out[i] = sm.quaternion(i);
+      } else if (p.model == Ekf21Model::Paper21) {
         Paper21d f(p, config.paper21);
         run(f);
       } else {

@@ -19,6 +19,12 @@
 
 namespace orient {
 
+/// µT: the prior std of x_m (Ekf21Params::mag_bias_sigma0) that `orient run --smooth`,
+/// `orient eval --smooth` and the Python `smooth=True` give the forward pass unless the caller sets
+/// mag_bias_sigma0 (docs/ekf21.md, "Offline smoothing", says why; Ekf21Smoother itself uses the
+/// parameters it is given).
+inline constexpr double kSmootherMagBiasSigma0 = 0.5;
+
 /// What the smoother keeps per sample, in single precision: 127 × 4 = 508 bytes
 /// (≈ 508 MB for one hour at 286 Hz). After smooth() the state and covariance fields hold the
 /// smoothed values.

@@ -43,11 +43,15 @@ struct ORIENT_API FilterConfig {
   MadgwickParams madgwick;              ///< Madgwick parameters
   MahonyParams mahony;                  ///< Mahony parameters
   bool use_mag = true;                  ///< false: 6D (gyroscope + accelerometer only)
+  /// Ekf21 (compact model) only: smooth the whole trial offline (Ekf21Smoother, forward then
+  /// Rauch–Tung–Striebel backward) instead of the causal filter's estimates.
+  bool smooth = false;
 };
 
 /// Run the filter over the trial's IMU samples (dt = 1 / sampling_rate).
 /// @return one estimate q_enu_body per sample (N quaternions).
-/// @throws DataError if the trial's sampling rate is not positive.
+/// @throws DataError if the trial's sampling rate is not positive; UsageError if config.smooth is
+/// set for a filter other than the compact Ekf21.
 [[nodiscard]] ORIENT_API std::vector<Quat<double>> runFilter(const FilterConfig& config,
                                                              const BroadTrial& trial);
 
