@@ -187,17 +187,9 @@ FilterConfig resolveFilter(const FilterOptions& o) {
   return c;
 }
 
-void applySmootherDefaults(FilterConfig& c, const FilterOptions& o) {
+void checkSmoothable(const FilterConfig& c) {
   if (c.kind != FilterKind::Ekf21 || c.ekf21.model != Ekf21Model::Compact)
     throw UsageError("--smooth needs --filter ekf21 with the compact model (not paper21, madgwick, mahony)");
-  bool given = false;
-  for (const auto& s : o.sets) given = given || s.rfind("mag_bias_sigma0", 0) == 0;
-  if (!o.params_file.empty()) {
-    std::ifstream f(o.params_file);
-    const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    given = given || text.find("\"mag_bias_sigma0\"") != std::string::npos;
-  }
-  if (!given) c.ekf21.mag_bias_sigma0 = kSmootherMagBiasSigma0;
 }
 
 const std::vector<std::string>& estimateColumns(bool legacy) {
@@ -260,8 +252,7 @@ std::string estimateColumnsHelp() {
 }
 
 Estimator::Estimator(const FilterConfig& cfg, bool smooth) : cfg_(cfg) {
-  if (smooth && (cfg_.kind != FilterKind::Ekf21 || cfg_.ekf21.model != Ekf21Model::Compact))
-    throw UsageError("--smooth needs --filter ekf21 with the compact model (not paper21, madgwick, mahony)");
+  if (smooth) checkSmoothable(cfg_);
   switch (cfg_.kind) {
     case FilterKind::Ekf21:
       if (cfg_.ekf21.model == Ekf21Model::Paper21) {

@@ -93,9 +93,8 @@ struct FilterConfig {
 };
 /// Apply --params (file first), then every --set in order, then --frame. Throws UsageError / IoError.
 FilterConfig resolveFilter(const FilterOptions& o);
-/// --smooth: the compact ekf21 only (UsageError otherwise); mag_bias_sigma0 becomes
-/// kSmootherMagBiasSigma0 unless --set or the --params file gives it.
-void applySmootherDefaults(FilterConfig& c, const FilterOptions& o);
+/// --smooth: the compact ekf21 only (UsageError otherwise).
+void checkSmoothable(const FilterConfig& c);
 FilterKind parseFilterKind(std::string_view s);
 using orient::filterName;
 

@@ -131,7 +131,7 @@ void evalDataset(const EvalCliOptions& o) {
   checkStdoutUse(o);
   if (o.series == "-") throw UsageError("with --dataset, --series is a folder, not '-'");
   FilterConfig fc = resolveFilter(o.filter);
-  if (o.smooth) applySmootherDefaults(fc, o.filter);
+  if (o.smooth) checkSmoothable(fc);
   orient::FilterConfig cfg = toLibConfig(fc, o.no_mag);
   cfg.smooth = o.smooth;
   EvalOptions eo;

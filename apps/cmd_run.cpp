@@ -741,7 +741,7 @@ void runMany(const RunOptions& o, const std::vector<std::string>& files) {
                       it->second, f, outs.back()));
   }
   FilterConfig fc = resolveFilter(o.filter);
-  if (o.smooth) applySmootherDefaults(fc, o.filter);
+  if (o.smooth) checkSmoothable(fc);
   const Selection sel = parseOutputColumns(o.output_columns, o.legacy_columns);
   std::optional<Calibration> cal;
   if (!o.calibration.empty()) cal = loadCalibrationFile(o.calibration);
@@ -818,7 +818,7 @@ void runCommand(const RunOptions& o) {
   }
   if (files.empty()) throw UsageError("orient run: no input");
   FilterConfig fc = resolveFilter(o.filter);
-  if (o.smooth) applySmootherDefaults(fc, o.filter);
+  if (o.smooth) checkSmoothable(fc);
   const Selection sel = parseOutputColumns(o.output_columns, o.legacy_columns);
   std::optional<Calibration> cal;
   if (!o.calibration.empty()) cal = loadCalibrationFile(o.calibration);

@@ -7,7 +7,8 @@
 // recording from its start (initialisation included), as a real run would. The reported time is
 // therefore the mean cost of one sample. The batch benchmark runs updateBatch() over the whole
 // recording per iteration and reports the counter ns_per_sample (CPU time per sample; also
-// wall_ns_per_sample). On a loaded machine compare the CPU column, not the wall-clock one.
+// wall_ns_per_sample). On a loaded machine compare the CPU column, not the wall-clock one. The
+// ekf21/smooth/* benchmarks time offline smoothing (Ekf21Smoother) over the same recording the same way.
 //
 // The */real9d/*, */real6d/* benchmarks run the same way over a real recording,
 // data/broad_excerpt.csv (17,143 samples of a BROAD trial at 286 Hz; another file with the same
@@ -30,6 +31,7 @@
 #include <vector>
 
 #include "orient/ekf21.hpp"
+#include "orient/ekf21_smoother.hpp"
 #include "orient/io.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
@@ -153,6 +155,42 @@ void BM_Ekf21Batch(benchmark::State& state) {
   const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
   const double samples = double(n) * double(state.iterations());
   // CPU time per sample (comparable with the CPU column of the per-sample benchmarks) and wall time.
+  state.counters["ns_per_sample"] = benchmark::Counter(cpu / samples);
+  state.counters["wall_ns_per_sample"] = benchmark::Counter(ns / samples);
+  state.SetItemsProcessed(static_cast<std::int64_t>(samples));
+  state.SetLabel(std::to_string(n) + " samples/iteration");
+}
+
+/// Offline smoothing over the same recording, timed like BM_Ekf21Batch: per iteration the forward
+/// filter with its recording (Ekf21Smoother::update for every sample) and, when `backward`, the
+/// backward pass (smooth(), with the smoothed covariance when `cov`) and the smoothed quaternion of
+/// every sample. ekf21/smooth/.../double against ekf21/batch/double is the cost of smoothing relative to
+/// the forward filter alone.
+template <typename T, bool kBackward, bool kCov>
+void BM_Ekf21Smooth(benchmark::State& state) {
+  const Recording<T>& rec = recording<T>();
+  const std::size_t n = rec.size();
+  std::vector<T> quat(4 * n);
+  Ekf21SmootherOptions opt;
+  opt.covariance = kCov;
+  const auto t0 = std::chrono::steady_clock::now();
+  const double cpu0 = threadCpuNs();
+  for (auto _ : state) {
+    Ekf21Smoother<T> sm(Ekf21Params(), opt);
+    sm.reserve(n);
+    for (std::size_t i = 0; i < n; ++i) sm.update(rec.gyr[i], rec.acc[i], rec.mag[i], i == 0 ? T(0) : rec.dt);
+    if (kBackward) sm.smooth();
+    for (std::size_t i = 0; i < n; ++i) {
+      const Quat<T> q = sm.quaternion(i);
+      quat[4 * i] = q.w();
+      quat[4 * i + 3] = q.z();
+    }
+    benchmark::DoNotOptimize(quat.data());
+    benchmark::ClobberMemory();
+  }
+  const double cpu = threadCpuNs() - cpu0;
+  const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+  const double samples = double(n) * double(state.iterations());
   state.counters["ns_per_sample"] = benchmark::Counter(cpu / samples);
   state.counters["wall_ns_per_sample"] = benchmark::Counter(ns / samples);
   state.SetItemsProcessed(static_cast<std::int64_t>(samples));
@@ -290,6 +328,13 @@ BENCHMARK(BM_Recorded<Ekf21<double>, double, Source::Fast, true>)->Name("ekf21/f
 BENCHMARK(BM_Recorded<Ekf21<float>, float, Source::Fast, true>)->Name("ekf21/fast9d/float");
 BENCHMARK(BM_Recorded<Madgwick<float>, float, Source::Fast, true>)->Name("madgwick/fast9d/float");
 BENCHMARK(BM_Ekf21Batch<double>)->Name("ekf21/batch/double")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Ekf21Smooth<double, false, false>)
+    ->Name("ekf21/smooth/forward_recorded/double")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Ekf21Smooth<double, true, false>)->Name("ekf21/smooth/forward_backward/double")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Ekf21Smooth<double, true, true>)
+    ->Name("ekf21/smooth/forward_backward_cov/double")
+    ->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();
 

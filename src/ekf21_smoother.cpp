@@ -50,16 +50,19 @@ void storeNominal(const Nominal& x, Ekf21SmootherRecord* r) {
   }
 }
 
-void loadP(const Ekf21SmootherRecord& r, Mat14* P) {
-  int n = 0;
-  for (int j = 0; j < 14; ++j) {
-    for (int i = j; i < 14; ++i) {
-      const double v = r.P[n++];
-      (*P)(i, j) = v;
-      (*P)(j, i) = v;
-    }
+// The packed lower triangle into the full matrix (both triangles), column by column.
+template <int J = 0>
+void loadP(const float* packed, Mat14* P) {
+  if constexpr (J < 14) {
+    constexpr int n = 14 - J;
+    const auto col = Eigen::Map<const Eigen::Matrix<float, n, 1>>(packed).template cast<double>();
+    P->col(J).template tail<n>() = col;
+    P->row(J).template tail<n>() = col.transpose();
+    loadP<J + 1>(packed + n, P);
   }
 }
+
+void loadP(const Ekf21SmootherRecord& r, Mat14* P) { loadP(r.P, P); }
 
 void storeP(const Mat14& P, Ekf21SmootherRecord* r) {
   int n = 0;
@@ -78,40 +81,70 @@ void gaussMarkov(double lambda, double rw2, double dt, double* phi, double* q) {
   }
 }
 
-// In-place Cholesky factor (lower) of a symmetric positive definite 14×14 matrix, with the
-// diagonal's reciprocals in inv_diag. False when a pivot is not positive.
-bool cholesky14(Mat14* A, double* inv_diag) {
-  Mat14& L = *A;
-  for (int j = 0; j < 14; ++j) {
-    double d = L(j, j);
-    for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
-    if (!(d > 0.0) || !std::isfinite(d)) return false;
-    const double l = std::sqrt(d);
-    L(j, j) = l;
-    inv_diag[j] = 1.0 / l;
-    for (int i = j + 1; i < 14; ++i) {
-      double s = L(i, j);
-      for (int k = 0; k < j; ++k) s -= L(i, k) * L(j, k);
-      L(i, j) = s * inv_diag[j];
-    }
+// In-place Cholesky factor (lower triangle) of a symmetric positive definite 14×14 matrix, with
+// the diagonal's reciprocals in inv_diag; reads and writes the lower triangle only. Right-looking,
+// so that every inner loop runs down a contiguous column, and unrolled at compile time (template
+// recursion over the pivot J and the column C), so that every column segment has a fixed size:
+// with run-time sizes the loop overhead cost more than the 455 multiply-adds.
+template <int J, int C>
+void choleskyUpdateColumns(Mat14& L) {
+  if constexpr (C < 14) {
+    L.col(C).template tail<14 - C>() -= L(C, J) * L.col(J).template tail<14 - C>();
+    choleskyUpdateColumns<J, C + 1>(L);
   }
-  return true;
 }
 
-// x ← (L Lᵀ)⁻¹ x for a column-block X (14×m), L from cholesky14.
+template <int J = 0>
+bool cholesky14(Mat14* A, double* inv_diag) {
+  if constexpr (J < 14) {
+    Mat14& L = *A;
+    const double d = L(J, J);
+    if (!(d > 0.0) || !std::isfinite(d)) return false;
+    const double l = std::sqrt(d);
+    const double inv = 1.0 / l;
+    L(J, J) = l;
+    inv_diag[J] = inv;
+    if constexpr (J < 13) {
+      L.col(J).template tail<13 - J>() *= inv;
+      choleskyUpdateColumns<J, J + 1>(L);
+    }
+    return cholesky14<J + 1>(A, inv_diag);
+  } else {
+    return true;
+  }
+}
+
+// x ← (L Lᵀ)⁻¹ x, L from cholesky14: forward substitution by columns of L (axpys), back
+// substitution by dot products with them (both contiguous), unrolled as cholesky14.
+template <int I = 0>
+void forwardSubst(const Mat14& L, const double* inv_diag, Vec14& x) {
+  if constexpr (I < 14) {
+    x(I) *= inv_diag[I];
+    if constexpr (I < 13) x.template tail<13 - I>() -= x(I) * L.col(I).template tail<13 - I>();
+    forwardSubst<I + 1>(L, inv_diag, x);
+  }
+}
+
+template <int I = 13>
+void backSubst(const Mat14& L, const double* inv_diag, Vec14& x) {
+  if constexpr (I >= 0) {
+    if constexpr (I < 13) x(I) -= L.col(I).template tail<13 - I>().dot(x.template tail<13 - I>());
+    x(I) *= inv_diag[I];
+    backSubst<I - 1>(L, inv_diag, x);
+  }
+}
+
+void cholSolve(const Mat14& L, const double* inv_diag, Vec14& x) {
+  forwardSubst(L, inv_diag, x);
+  backSubst(L, inv_diag, x);
+}
+
 template <typename Derived>
 void cholSolve(const Mat14& L, const double* inv_diag, Eigen::MatrixBase<Derived>& X) {
   for (int c = 0; c < X.cols(); ++c) {
-    for (int i = 0; i < 14; ++i) {
-      double s = X(i, c);
-      for (int k = 0; k < i; ++k) s -= L(i, k) * X(k, c);
-      X(i, c) = s * inv_diag[i];
-    }
-    for (int i = 13; i >= 0; --i) {
-      double s = X(i, c);
-      for (int k = i + 1; k < 14; ++k) s -= L(k, i) * X(k, c);
-      X(i, c) = s * inv_diag[i];
-    }
+    Vec14 x = X.col(c);
+    cholSolve(L, inv_diag, x);
+    X.col(c) = x;
   }
 }
 
@@ -165,21 +198,35 @@ Vec14 applyFt(const Transition& t, const Vec14& y) {
   return u;
 }
 
-// P⁻ = F P Fᵀ + Q
+// P⁻ = F P Fᵀ + Q by blocks (as the filter's time update): with D = diag(φ_g I, φ_a I, φ_m I, I₂)
+// on the 11 states after η and Mt = P(:, η) + P(:, x_g) Aᵀ (14×3), the η columns become D Mt
+// below η, the η,η block Mt_η + A Mt_g, and the rest D P D.
 Mat14 propagate(const Transition& t, const Mat14& P) {
-  Mat14 FP = P;
-  applyF(t, FP);
-  Mat14 FPFt = FP.transpose();  // (F P)ᵀ = P Fᵀ; F (P Fᵀ) = F P Fᵀ
-  applyF(t, FPFt);
-  for (int i = 0; i < 3; ++i) {
-    FPFt(i, i) += t.q_eta;
-    FPFt(3 + i, 3 + i) += t.q_g;
-    FPFt(6 + i, 6 + i) += t.q_a;
-    FPFt(9 + i, 9 + i) += t.q_m;
+  Mat14 Pp = P;
+  Eigen::Matrix<double, 14, 3> Mt = P.leftCols<3>();
+  Mt.noalias() += P.middleCols<3>(3) * t.A.transpose();
+  Mat3d Pee = Mt.topRows<3>();
+  Pee.noalias() += t.A * Mt.middleRows<3>(3);
+  const double phis[3] = {t.phi_g, t.phi_a, t.phi_m};
+  for (int b = 0; b < 3; ++b) {
+    if (phis[b] == 1.0) continue;
+    const int o = 3 + 3 * b;
+    Pp.block<3, 11>(o, 3) *= phis[b];
+    Pp.block<11, 3>(3, o) *= phis[b];
+    Mt.middleRows<3>(o) *= phis[b];
   }
-  FPFt(12, 12) += t.q_r;
-  FPFt(13, 13) += t.q_r;
-  return FPFt;
+  Pp.topLeftCorner<3, 3>() = 0.5 * (Pee + Pee.transpose());
+  Pp.bottomLeftCorner<11, 3>() = Mt.bottomRows<11>();
+  Pp.topRightCorner<3, 11>() = Mt.bottomRows<11>().transpose();
+  for (int i = 0; i < 3; ++i) {
+    Pp(i, i) += t.q_eta;
+    Pp(3 + i, 3 + i) += t.q_g;
+    Pp(6 + i, 6 + i) += t.q_a;
+    Pp(9 + i, 9 + i) += t.q_m;
+  }
+  Pp(12, 12) += t.q_r;
+  Pp(13, 13) += t.q_r;
+  return Pp;
 }
 
 }  // namespace
@@ -339,7 +386,7 @@ void Ekf21Smoother<T>::smooth() {
     d(13) = xs.mn(2) - xf.mn(2);
     Vec14 y = d;
     cholSolve(L, inv_diag, y);
-    const Vec14 dx = Pf * applyFt(t, y);
+    const Vec14 dx = Pf.lazyProduct(applyFt(t, y));
     Nominal xn;
     xn.q = expQuat<double>(Vec3d(dx.head<3>())) * xf.q;
     xn.q.normalize();
@@ -424,10 +471,18 @@ std::uint32_t Ekf21Smoother<T>::flags(std::size_t k) const {
 template <typename T>
 void ekf21SmoothBatch(const Ekf21Params& params, const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<T>& out,
                       const Ekf21SmootherOptions& options) {
+  Ekf21<T> filter(params);
+  ekf21SmoothBatch(filter, in, out, options);
+}
+
+template <typename T>
+void ekf21SmoothBatch(Ekf21<T>& filter, const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<T>& out,
+                      const Ekf21SmootherOptions& options) {
   using V3 = Vec3<T>;
+  const Ekf21Params& params = filter.params();
   // The size checks of updateBatch, on an empty run of it.
   {
-    Ekf21<T> probe(params);
+    Ekf21<T> probe(params);  // a copy: the checks must not touch `filter`
     if (in.gyr_body.size() % 3 != 0) throw std::invalid_argument("ekf21SmoothBatch: gyr size not 3N");
     const std::size_t n3 = in.gyr_body.size();
     if (in.acc_body.size() != n3 || (!in.mag_body.empty() && in.mag_body.size() != n3) ||
@@ -453,6 +508,7 @@ void ekf21SmoothBatch(const Ekf21Params& params, const Ekf21BatchInput<T>& in, c
   if (in.t.empty() && !(in.dt > T(0))) throw std::invalid_argument("ekf21SmoothBatch: need t or dt > 0");
   Ekf21Smoother<T> sm(params, options);
   sm.reserve(n);
+  sm.filter().setState(filter.getState());
   const bool has_mag = !in.mag_body.empty();
   auto at = [](std::span<const T> s, std::size_t i) { return V3(s[3 * i], s[3 * i + 1], s[3 * i + 2]); };
   for (std::size_t i = 0; i < n; ++i) {
@@ -464,6 +520,7 @@ void ekf21SmoothBatch(const Ekf21Params& params, const Ekf21BatchInput<T>& in, c
     }
   }
   sm.smooth();
+  filter.setState(sm.filter().getState());
   const T g = T(params.gravity);
   const T gamma_scale = T(1.0 - params.gamma * params.gamma);
   auto put3 = [](std::span<T> dst, std::size_t i, const V3& v) {
@@ -507,6 +564,10 @@ void ekf21SmoothBatch(const Ekf21Params& params, const Ekf21BatchInput<T>& in, c
 
 template class Ekf21Smoother<double>;
 template class Ekf21Smoother<float>;
+template ORIENT_API void ekf21SmoothBatch<double>(Ekf21<double>&, const Ekf21BatchInput<double>&,
+                                                  const Ekf21BatchOutput<double>&, const Ekf21SmootherOptions&);
+template ORIENT_API void ekf21SmoothBatch<float>(Ekf21<float>&, const Ekf21BatchInput<float>&,
+                                                 const Ekf21BatchOutput<float>&, const Ekf21SmootherOptions&);
 template ORIENT_API void ekf21SmoothBatch<double>(const Ekf21Params&, const Ekf21BatchInput<double>&,
                                                   const Ekf21BatchOutput<double>&, const Ekf21SmootherOptions&);
 template ORIENT_API void ekf21SmoothBatch<float>(const Ekf21Params&, const Ekf21BatchInput<float>&,

@@ -19,12 +19,6 @@
 
 namespace orient {
 
-/// µT: the prior std of x_m (Ekf21Params::mag_bias_sigma0) that `orient run --smooth`,
-/// `orient eval --smooth` and the Python `smooth=True` give the forward pass unless the caller sets
-/// mag_bias_sigma0 (docs/ekf21.md, "Offline smoothing", says why; Ekf21Smoother itself uses the
-/// parameters it is given).
-inline constexpr double kSmootherMagBiasSigma0 = 0.5;
-
 /// What the smoother keeps per sample, in single precision: 127 × 4 = 508 bytes
 /// (≈ 508 MB for one hour at 286 Hz). After smooth() the state and covariance fields hold the
 /// smoothed values.
@@ -128,13 +122,23 @@ using Ekf21Smootherf = Ekf21Smoother<float>;
 
 /// Batch call: Ekf21 forward over the N samples of `in`, then smoothed; `out` as for
 /// Ekf21::updateBatch (rate, linear acceleration and field recomputed with the smoothed biases and
-/// orientation). Throws std::invalid_argument as updateBatch, std::length_error beyond
-/// options.max_samples.
+/// orientation). The forward pass starts from `filter`'s state and leaves `filter` in the state
+/// after the last sample, as updateBatch would. Throws std::invalid_argument as updateBatch,
+/// std::length_error beyond options.max_samples.
+template <typename T>
+ORIENT_API void ekf21SmoothBatch(Ekf21<T>& filter, const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<T>& out,
+                                 const Ekf21SmootherOptions& options = Ekf21SmootherOptions());
+/// The same from a new filter with these parameters.
 template <typename T>
 ORIENT_API void ekf21SmoothBatch(const Ekf21Params& params, const Ekf21BatchInput<T>& in,
                                  const Ekf21BatchOutput<T>& out,
                                  const Ekf21SmootherOptions& options = Ekf21SmootherOptions());
 
+extern template ORIENT_API void ekf21SmoothBatch<double>(Ekf21<double>&, const Ekf21BatchInput<double>&,
+                                                         const Ekf21BatchOutput<double>&,
+                                                         const Ekf21SmootherOptions&);
+extern template ORIENT_API void ekf21SmoothBatch<float>(Ekf21<float>&, const Ekf21BatchInput<float>&,
+                                                        const Ekf21BatchOutput<float>&, const Ekf21SmootherOptions&);
 extern template ORIENT_API void ekf21SmoothBatch<double>(const Ekf21Params&, const Ekf21BatchInput<double>&,
                                                          const Ekf21BatchOutput<double>&,
                                                          const Ekf21SmootherOptions&);

@@ -70,10 +70,17 @@ class Ekf21:
     ) -> int:
         """One sample (rad/s, m/s², µT; sensor frame); dt [s] defaults to 1/rate. Returns the flags."""
     def update_batch(
-        self, gyr: ArrayF, acc: ArrayF, mag: Optional[ArrayF] = None, t: Optional[ArrayF] = None
+        self,
+        gyr: ArrayF,
+        acc: ArrayF,
+        mag: Optional[ArrayF] = None,
+        t: Optional[ArrayF] = None,
+        *,
+        smooth: bool = False,
     ) -> Dict[str, np.ndarray]:
         """(N,3) float64 C-contiguous inputs; returns quat, euler_deg, rate, lin_acc, field, bias_gyr,
-        bias_acc, bias_mag (float64) and flags (uint32)."""
+        bias_acc, bias_mag (float64) and flags (uint32). smooth=True: forward filter, then
+        Rauch-Tung-Striebel smoothing over the whole batch."""
     def set_initial_orientation(self, q: ArrayLike, sigma: float = 0.2) -> None: ...
     def reset(self) -> None: ...
     def get_state(self) -> Ekf21State: ...

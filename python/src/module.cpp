@@ -25,6 +25,7 @@
 
 #include "orient/analysis.hpp"
 #include "orient/ekf21.hpp"
+#include "orient/ekf21_smoother.hpp"
 #include "orient/io.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
@@ -352,7 +353,7 @@ Vec3d magOrNan(const PyEkf21& self, const Vec3d& v) {
   return (self.f.flags() & orient::kFlagNoMag) ? Vec3d::Constant(kNaN) : v;
 }
 
-py::dict ekfBatch(PyEkf21& self, py::handle gyr, py::handle acc, py::handle mag, py::handle t) {
+py::dict ekfBatch(PyEkf21& self, py::handle gyr, py::handle acc, py::handle mag, py::handle t, bool smooth) {
   const BatchIn b = batchIn(gyr, acc, mag, t);
   const py::ssize_t n = b.n;
   auto quat = newRows(n, 4), euler = newRows(n, 3), rate = newRows(n, 3), lin = newRows(n, 3),
@@ -374,7 +375,11 @@ py::dict ekfBatch(PyEkf21& self, py::handle gyr, py::handle acc, py::handle mag,
   {
     py::gil_scoped_release release;
     std::lock_guard<std::mutex> lock(self.mu);
-    self.f.updateBatch(in, out);
+    if (smooth) {
+      orient::ekf21SmoothBatch(self.f, in, out);
+    } else {
+      self.f.updateBatch(in, out);
+    }
     const double* qp = quat.data();
     double* ep = euler.mutable_data();
     for (py::ssize_t i = 0; i < n; ++i) {
@@ -1130,8 +1135,14 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
       "One sample: gyr [rad/s], acc [m/s²], mag [µT] or None (6D), sensor frame; dt [s] defaults to 1/rate. "
       "Returns the sample's flags (FLAG_* bit mask).");
   ekf.def(
-      "update_batch", &ekfBatch, "gyr"_a, "acc"_a, "mag"_a = py::none(), "t"_a = py::none(),
+      "update_batch", &ekfBatch, "gyr"_a, "acc"_a, "mag"_a = py::none(), "t"_a = py::none(), py::kw_only(),
+      "smooth"_a = false,
       (std::string(kBatchDoc) +
+       "\nsmooth=True: offline smoothing of the whole batch (the filter forward from its current state, "
+       "then Rauch-Tung-Striebel backward, docs/ekf21.md): every row also uses the samples after it; the "
+       "filter is left in the state after the last sample, as without smoothing. About 0.5 kB of memory "
+       "per sample while it runs."
+       +
        "\nReturns {'quat': (N,4) [w x y z], 'euler_deg': (N,3) roll/pitch/yaw [deg], 'rate': (N,3) unbiased "
        "angular rate [rad/s], 'lin_acc': (N,3) [m/s²] gravity removed, 'field': (N,3) [µT], 'bias_gyr' "
        "[rad/s], 'bias_acc' [m/s²], 'bias_mag' [µT] (N,3) sensor frame ('field' and 'bias_mag' NaN on "
