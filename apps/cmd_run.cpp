@@ -64,7 +64,8 @@ struct RunOptions {
   std::string precision = "exact";
   std::string output_columns = "all";
   unsigned jobs = 1;
-  bool smooth = false;  ///< --smooth: whole recording, forward filter then RTS backward
+  bool smooth = false;                 ///< --smooth: whole recording, forward filter then RTS backward
+  std::size_t smooth_max_samples = 0;  ///< --smooth-max-samples: 0 = no limit
 };
 
 // ---- output columns ---------------------------------------------------------------------------------
@@ -506,6 +507,13 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
       }
       throw src->errorHere(why + " and --on-bad-sample fail was given");
     }
+    if (o.smooth && o.smooth_max_samples > 0 && n > o.smooth_max_samples) {
+      throw src->errorHere(fmt::format(
+          "--smooth keeps every sample in memory (about {} bytes each) and --smooth-max-samples {} is "
+          "reached; "
+          "split the recording or raise the limit",
+          Ekf21Smootherd::kBytesPerSample + sizeof(row) + 6 * sizeof(double), o.smooth_max_samples));
+    }
     std::uint32_t flags = 0;
     if (!time_ok) {
       flags = est.skip(s.has_mag);
@@ -536,8 +544,8 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
       est.fillRow(row, flags);
       if (o.smooth) {
         kept_rows.push_back(row);
-        kept_raw.push_back({s.acc_body(0), s.acc_body(1), s.acc_body(2), s.mag_body(0), s.mag_body(1),
-                            s.mag_body(2)});
+        kept_raw.push_back(
+            {s.acc_body(0), s.acc_body(1), s.acc_body(2), s.mag_body(0), s.mag_body(1), s.mag_body(2)});
         smoothed_at.push_back(time_ok ? est.smoother()->size() - 1 : SIZE_MAX);
       } else {
         pipe.push(row);
@@ -874,6 +882,10 @@ void registerRun(CLI::App& app) {
                 "Offline smoothing (ekf21 only): run the filter over the whole recording, then a "
                 "Rauch-Tung-Striebel pass backwards; every row then uses the samples after it too. Rows are "
                 "written at the end; memory about 0.8 kB per sample (docs/ekf21.md)");
+  sub->add_option("--smooth-max-samples", o->smooth_max_samples,
+                  "With --smooth: refuse a recording of more samples than this (exit 3 naming the line), "
+                  "0 = no limit")
+      ->default_str("0");
   sub->add_flag("-q,--quiet", o->quiet, "No summary on stderr");
   sub->add_flag("--no-progress", o->no_progress, "No progress bar (it is only shown on a terminal anyway)");
   sub->add_option("--calibration", o->calibration,

@@ -331,7 +331,9 @@ BENCHMARK(BM_Ekf21Batch<double>)->Name("ekf21/batch/double")->Unit(benchmark::kM
 BENCHMARK(BM_Ekf21Smooth<double, false, false>)
     ->Name("ekf21/smooth/forward_recorded/double")
     ->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Ekf21Smooth<double, true, false>)->Name("ekf21/smooth/forward_backward/double")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Ekf21Smooth<double, true, false>)
+    ->Name("ekf21/smooth/forward_backward/double")
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Ekf21Smooth<double, true, true>)
     ->Name("ekf21/smooth/forward_backward_cov/double")
     ->Unit(benchmark::kMillisecond);

@@ -238,9 +238,9 @@ Ekf21Smoother<T>::Ekf21Smoother(const Ekf21Params& params, const Ekf21SmootherOp
 template <typename T>
 void Ekf21Smoother<T>::reserve(std::size_t n) {
   if (opt_.max_samples > 0 && n > opt_.max_samples) {
-    throw std::length_error("Ekf21Smoother: " + std::to_string(n) + " samples exceed max_samples = " +
-                            std::to_string(opt_.max_samples) + " (" + std::to_string(kBytesPerSample) +
-                            " bytes per sample)");
+    throw std::length_error("Ekf21Smoother: " + std::to_string(n) +
+                            " samples exceed max_samples = " + std::to_string(opt_.max_samples) + " (" +
+                            std::to_string(kBytesPerSample) + " bytes per sample)");
   }
   rec_.reserve(n);
 }
@@ -540,7 +540,8 @@ void ekf21SmoothBatch(Ekf21<T>& filter, const Ekf21BatchInput<T>& in, const Ekf2
         out.quat[4 * i + 2] = q.y();
         out.quat[4 * i + 3] = q.z();
       }
-      if (!out.euler_deg.empty()) put3(out.euler_deg, i, V3(quatToEuler(q).unaryExpr([](T r) { return rad2deg(r); })));
+      if (!out.euler_deg.empty())
+        put3(out.euler_deg, i, V3(quatToEuler(q).unaryExpr([](T r) { return rad2deg(r); })));
     }
     const V3 bg = sm.gyrBias(i), ba = sm.accBias(i), bm = sm.magBias(i);
     put3(out.rate_body, i, V3(at(in.gyr_body, i) - bg));
@@ -565,11 +566,13 @@ void ekf21SmoothBatch(Ekf21<T>& filter, const Ekf21BatchInput<T>& in, const Ekf2
 template class Ekf21Smoother<double>;
 template class Ekf21Smoother<float>;
 template ORIENT_API void ekf21SmoothBatch<double>(Ekf21<double>&, const Ekf21BatchInput<double>&,
-                                                  const Ekf21BatchOutput<double>&, const Ekf21SmootherOptions&);
+                                                  const Ekf21BatchOutput<double>&,
+                                                  const Ekf21SmootherOptions&);
 template ORIENT_API void ekf21SmoothBatch<float>(Ekf21<float>&, const Ekf21BatchInput<float>&,
                                                  const Ekf21BatchOutput<float>&, const Ekf21SmootherOptions&);
 template ORIENT_API void ekf21SmoothBatch<double>(const Ekf21Params&, const Ekf21BatchInput<double>&,
-                                                  const Ekf21BatchOutput<double>&, const Ekf21SmootherOptions&);
+                                                  const Ekf21BatchOutput<double>&,
+                                                  const Ekf21SmootherOptions&);
 template ORIENT_API void ekf21SmoothBatch<float>(const Ekf21Params&, const Ekf21BatchInput<float>&,
                                                  const Ekf21BatchOutput<float>&, const Ekf21SmootherOptions&);
 

@@ -1,8 +1,6 @@
 // orient — filter evaluation on BROAD-layout datasets and orientation files (see evaluate.hpp).
 #include "orient/evaluate.hpp"
 
-#include "orient/ekf21_smoother.hpp"
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -18,6 +16,8 @@
 #include <ostream>
 #include <sstream>
 #include <thread>
+
+#include "orient/ekf21_smoother.hpp"
 
 namespace orient {
 
@@ -103,9 +103,9 @@ std::vector<Quat<double>> runFilter(const FilterConfig& config, const BroadTrial
     }
   };
   if (config.smooth && (config.kind != FilterKind::Ekf21 || config.ekf.model != Ekf21Model::Compact)) {
-    throw UsageError("smoothing is implemented for the compact ekf21 filter only (not " +
-                     std::string(config.kind == FilterKind::Ekf21 ? "model paper21" : filterName(config.kind)) +
-                     ")");
+    throw UsageError(
+        "smoothing is implemented for the compact ekf21 filter only (not " +
+        std::string(config.kind == FilterKind::Ekf21 ? "model paper21" : filterName(config.kind)) + ")");
   }
   switch (config.kind) {
     case FilterKind::Ekf21: {

@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -496,4 +497,62 @@ TEST(CliRunMany, ABadInputFailsAloneAndNameClashesAreRefused) {
   const Result f = run("run " + q(sim9()) + " " + q(sim9()) + " -o " + q(out / "sim9.est.csv"));
   EXPECT_EQ(f.rc, 2);
   expectContains(f.err, "-o names a folder");
+}
+
+TEST(CliRunSmooth, SmoothedRowsBeatFilteredAgainstTheTruthWithTheSameLayoutAndFlags) {
+  const fs::path imu = tmpDir() / "smooth_sim.csv", truth = tmpDir() / "smooth_truth.csv";
+  const Result s =
+      run("simulate --scenario brisk --duration 40 --seed 3 -o " + q(imu) + " --truth " + q(truth));
+  ASSERT_EQ(s.rc, 0) << s.err;
+  const fs::path f = tmpDir() / "smooth_f.csv", m = tmpDir() / "smooth_s.csv";
+  ASSERT_EQ(run("run " + q(imu) + " -q -o " + q(f)).rc, 0);
+  const Result rs = run("run " + q(imu) + " -q --smooth -o " + q(m));
+  ASSERT_EQ(rs.rc, 0) << rs.err;
+  const auto a = lines(slurp(f)), b = lines(slurp(m));
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(a[0], b[0]);
+  const std::size_t flags = columnOf(a[0], "flags");
+  for (std::size_t i = 1; i < a.size(); i += 53) EXPECT_EQ(split(a[i])[flags], split(b[i])[flags]);
+  // total RMSE from `orient eval`: the smoothed rows are closer to the truth
+  const auto rmse = [&](const fs::path& est) {
+    const Result e = run("eval " + q(est) + " " + q(truth) + " --csv -");
+    EXPECT_EQ(e.rc, 0) << e.err;
+    return std::stod(split(lines(e.out).at(1)).at(2));
+  };
+  const double rf = rmse(f), rsm = rmse(m);
+  std::printf("brisk 40 s: total RMSE filtered %.3f deg, smoothed %.3f deg\n", rf, rsm);
+  EXPECT_LT(rsm, 0.8 * rf);
+}
+
+TEST(CliRunSmooth, OtherFiltersAreAUsageError) {
+  for (const char* filt : {"madgwick", "mahony"}) {
+    const Result r = run("run " + q(sim9()) + " -q --smooth --filter " + filt + " -o -");
+    EXPECT_EQ(r.rc, 2) << filt;
+    expectContains(r.err, "--smooth needs --filter ekf21");
+  }
+  const Result r = run("run " + q(sim9()) + " -q --smooth --set model=paper21 -o -");
+  EXPECT_EQ(r.rc, 2);
+  expectContains(r.err, "--smooth needs --filter ekf21");
+}
+
+TEST(CliEvalSmooth, DatasetModeScoresTheSmoother) {
+  const fs::path broad = fs::path(ORIENT_SHARED_DIR) / "data" / "broad";
+  if (!fs::exists(broad / "trials.json")) GTEST_SKIP() << "BROAD data not found under " << broad;
+  const Result f = run("eval --dataset " + q(broad) + " --trials 05_ --csv -");
+  const Result s = run("eval --dataset " + q(broad) + " --trials 05_ --smooth --csv -");
+  ASSERT_EQ(f.rc, 0) << f.err;
+  ASSERT_EQ(s.rc, 0) << s.err;
+  const auto last = [](const std::string& out) { return std::stod(split(lines(out).back()).at(2)); };
+  std::printf("BROAD 05: total RMSE filtered %.3f deg, smoothed %.3f deg\n", last(f.out), last(s.out));
+  EXPECT_LT(last(s.out), last(f.out));
+  const Result bad = run("eval --dataset " + q(broad) + " --trials 05_ --smooth --filter madgwick");
+  EXPECT_EQ(bad.rc, 2);
+  expectContains(bad.err, "--smooth needs --filter ekf21");
+}
+
+TEST(CliRunSmooth, SampleLimitIsAClearDataError) {
+  const Result r = run("run " + q(sim9()) + " -q --smooth --smooth-max-samples 100 -o -");
+  EXPECT_EQ(r.rc, 3);
+  expectContains(r.err, "--smooth-max-samples 100");
+  expectContains(r.err, "bytes each");
 }

@@ -82,8 +82,9 @@ TEST(Ekf21Smoother, SmoothedBiasMatchesTruthFromFirstSample) {
     worst = std::max(worst, (sm.gyrBias(k) - sim.truth[k].bias_gyr).norm() * kR2D);
   }
   const double first = (sm.gyrBias(1) - sim.truth[1].bias_gyr).norm() * kR2D;
-  std::printf("gyro bias error: filtered at 1 s %.3f deg/s; smoothed at the first sample %.4f, worst %.4f deg/s\n",
-              filtered_err, first, worst);
+  std::printf(
+      "gyro bias error: filtered at 1 s %.3f deg/s; smoothed at the first sample %.4f, worst %.4f deg/s\n",
+      filtered_err, first, worst);
   EXPECT_GT(filtered_err, 0.3);
   EXPECT_LT(first, 0.1);
   EXPECT_LT(worst, 0.1);
@@ -112,8 +113,8 @@ TEST(Ekf21Smoother, SmoothedCovarianceNotAboveFiltered) {
     eta_ratio_sum += Ps.topLeftCorner<3, 3>().trace() / Pf.topLeftCorner<3, 3>().trace();
     ++n;
   }
-  std::printf("smallest eigenvalue of the scaled P+ - Ps: %.2e; mean trace ratio of the eta block %.3f\n", worst,
-              eta_ratio_sum / n);
+  std::printf("smallest eigenvalue of the scaled P+ - Ps: %.2e; mean trace ratio of the eta block %.3f\n",
+              worst, eta_ratio_sum / n);
   EXPECT_GT(worst, -1e-4);
   EXPECT_LT(eta_ratio_sum / n, 0.9);  // smoothing does reduce the uncertainty
 }

@@ -23,16 +23,16 @@ namespace orient {
 /// (≈ 508 MB for one hour at 286 Hz). After smooth() the state and covariance fields hold the
 /// smoothed values.
 struct ORIENT_API Ekf21SmootherRecord {
-  float q[4];              ///< posterior q̃ (ENU), [w x y z]
-  float bias_gyr[3];       ///< x_g, rad/s
-  float bias_acc[3];       ///< x_a, m/s²
-  float bias_mag[3];       ///< x_m, µT
-  float mag_ref[3];        ///< m_n (ENU), µT
-  float P[105];            ///< lower triangle of the 14×14 covariance, column by column
-  float gyr[3];            ///< the gyroscope sample that propagated the previous posterior to this one
-  float dt;                ///< s, the interval of that propagation
-  std::uint32_t flags;     ///< the filter's flags of this sample
-  std::uint32_t link;      ///< how this sample is tied to the previous one (Ekf21Smoother::Link)
+  float q[4];           ///< posterior q̃ (ENU), [w x y z]
+  float bias_gyr[3];    ///< x_g, rad/s
+  float bias_acc[3];    ///< x_a, m/s²
+  float bias_mag[3];    ///< x_m, µT
+  float mag_ref[3];     ///< m_n (ENU), µT
+  float P[105];         ///< lower triangle of the 14×14 covariance, column by column
+  float gyr[3];         ///< the gyroscope sample that propagated the previous posterior to this one
+  float dt;             ///< s, the interval of that propagation
+  std::uint32_t flags;  ///< the filter's flags of this sample
+  std::uint32_t link;   ///< how this sample is tied to the previous one (Ekf21Smoother::Link)
 };
 
 /// Options of the smoother.
@@ -55,9 +55,9 @@ class ORIENT_API Ekf21Smoother {
   using MatP = Eigen::Matrix<T, 14, 14>;
   /// How sample k is tied to sample k − 1 in the backward pass.
   enum Link : std::uint32_t {
-    kLinkBreak = 0,     ///< no tie: a segment starts here (first sample, re-initialisation, long gap, ...)
-    kLinkTransition,    ///< the filter's time update (F, Q recomputed from gyr, dt, flags)
-    kLinkSame,          ///< a rejected sample: the state is the previous one, unchanged
+    kLinkBreak = 0,   ///< no tie: a segment starts here (first sample, re-initialisation, long gap, ...)
+    kLinkTransition,  ///< the filter's time update (F, Q recomputed from gyr, dt, flags)
+    kLinkSame,        ///< a rejected sample: the state is the previous one, unchanged
   };
   static constexpr std::size_t kBytesPerSample = sizeof(Ekf21SmootherRecord);
 
@@ -126,7 +126,8 @@ using Ekf21Smootherf = Ekf21Smoother<float>;
 /// after the last sample, as updateBatch would. Throws std::invalid_argument as updateBatch,
 /// std::length_error beyond options.max_samples.
 template <typename T>
-ORIENT_API void ekf21SmoothBatch(Ekf21<T>& filter, const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<T>& out,
+ORIENT_API void ekf21SmoothBatch(Ekf21<T>& filter, const Ekf21BatchInput<T>& in,
+                                 const Ekf21BatchOutput<T>& out,
                                  const Ekf21SmootherOptions& options = Ekf21SmootherOptions());
 /// The same from a new filter with these parameters.
 template <typename T>
@@ -138,7 +139,8 @@ extern template ORIENT_API void ekf21SmoothBatch<double>(Ekf21<double>&, const E
                                                          const Ekf21BatchOutput<double>&,
                                                          const Ekf21SmootherOptions&);
 extern template ORIENT_API void ekf21SmoothBatch<float>(Ekf21<float>&, const Ekf21BatchInput<float>&,
-                                                        const Ekf21BatchOutput<float>&, const Ekf21SmootherOptions&);
+                                                        const Ekf21BatchOutput<float>&,
+                                                        const Ekf21SmootherOptions&);
 extern template ORIENT_API void ekf21SmoothBatch<double>(const Ekf21Params&, const Ekf21BatchInput<double>&,
                                                          const Ekf21BatchOutput<double>&,
                                                          const Ekf21SmootherOptions&);

@@ -1141,8 +1141,7 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
        "\nsmooth=True: offline smoothing of the whole batch (the filter forward from its current state, "
        "then Rauch-Tung-Striebel backward, docs/ekf21.md): every row also uses the samples after it; the "
        "filter is left in the state after the last sample, as without smoothing. About 0.5 kB of memory "
-       "per sample while it runs."
-       +
+       "per sample while it runs." +
        "\nReturns {'quat': (N,4) [w x y z], 'euler_deg': (N,3) roll/pitch/yaw [deg], 'rate': (N,3) unbiased "
        "angular rate [rad/s], 'lin_acc': (N,3) [m/s²] gravity removed, 'field': (N,3) [µT], 'bias_gyr' "
        "[rad/s], 'bias_acc' [m/s²], 'bias_mag' [µT] (N,3) sensor frame ('field' and 'bias_mag' NaN on "
