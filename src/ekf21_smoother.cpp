@@ -2,8 +2,13 @@
 // "Offline smoothing").
 #include "orient/ekf21_smoother.hpp"
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -11,6 +16,34 @@
 namespace orient {
 
 namespace {
+
+// Asks the kernel to back [p, p + bytes) with huge pages (transparent huge pages in "madvise" mode),
+// before the memory is first touched: a recording of a million samples is half a gigabyte, and in
+// 4 kB pages its first-touch page faults cost more than the backward pass (measured in a VM). A hint
+// only: where it is refused or unsupported nothing changes.
+void adviseHugePages(void* p, std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr std::uintptr_t k2M = std::uintptr_t(1) << 21;
+  if (bytes < 2 * k2M) return;
+  const std::uintptr_t a = reinterpret_cast<std::uintptr_t>(p);
+  const std::uintptr_t b = (a + k2M - 1) & ~(k2M - 1), e = (a + bytes) & ~(k2M - 1);
+  if (e > b) (void)madvise(reinterpret_cast<void*>(b), e - b, MADV_HUGEPAGE);
+#else
+  (void)p;
+  (void)bytes;
+#endif
+}
+
+// The recording grows by doubling into a new buffer that is advised before it is filled (std::vector's
+// own growth would touch the new buffer before it could be advised).
+void growRecords(std::vector<Ekf21SmootherRecord>* rec, std::size_t n) {
+  if (n <= rec->capacity()) return;
+  std::vector<Ekf21SmootherRecord> next;
+  next.reserve(n);
+  adviseHugePages(next.data(), n * sizeof(Ekf21SmootherRecord));
+  next.insert(next.end(), rec->begin(), rec->end());
+  rec->swap(next);
+}
 
 using Mat14 = Eigen::Matrix<double, 14, 14>;
 using Vec14 = Eigen::Matrix<double, 14, 1>;
@@ -242,7 +275,7 @@ void Ekf21Smoother<T>::reserve(std::size_t n) {
                             " samples exceed max_samples = " + std::to_string(opt_.max_samples) + " (" +
                             std::to_string(kBytesPerSample) + " bytes per sample)");
   }
-  rec_.reserve(n);
+  growRecords(&rec_, n);
 }
 
 template <typename T>
@@ -294,6 +327,11 @@ std::uint32_t Ekf21Smoother<T>::append(std::uint32_t flags) {
     link = kLinkBreak;
   }
   r.link = link;
+  if (rec_.size() == rec_.capacity()) {
+    std::size_t next = std::max<std::size_t>(2 * rec_.capacity(), 4096);
+    if (opt_.max_samples > 0) next = std::min(next, opt_.max_samples);
+    growRecords(&rec_, std::max(next, rec_.size() + 1));
+  }
   rec_.push_back(r);
   prev_initialised_ = s.initialised;
   prev_init_done_ = s.init_done;
