@@ -187,6 +187,11 @@ FilterConfig resolveFilter(const FilterOptions& o) {
   return c;
 }
 
+void checkSmoothable(const FilterConfig& c) {
+  if (c.kind != FilterKind::Ekf21 || c.ekf21.model != Ekf21Model::Compact)
+    throw UsageError("--smooth needs --filter ekf21 with the compact model (not paper21, madgwick, mahony)");
+}
+
 const std::vector<std::string>& estimateColumns(bool legacy) {
   static const std::vector<std::string> cols = {"t",  // in s
                                                 "qw",
@@ -246,14 +251,21 @@ std::string estimateColumnsHelp() {
          "bias_gyr). See docs/cli.md.\n";
 }
 
-Estimator::Estimator(const FilterConfig& cfg) : cfg_(cfg) {
+Estimator::Estimator(const FilterConfig& cfg, bool smooth) : cfg_(cfg) {
+  if (smooth) checkSmoothable(cfg_);
   switch (cfg_.kind) {
     case FilterKind::Ekf21:
       if (cfg_.ekf21.model == Ekf21Model::Paper21) {
         paper21_ = std::make_unique<Paper21d>(cfg_.ekf21, cfg_.paper21);
         if (cfg_.q0) paper21_->setInitialOrientation(*cfg_.q0);
       } else {
-        ekf_ = std::make_unique<Ekf21d>(cfg_.ekf21);
+        if (smooth) {
+          smoother_ = std::make_unique<Ekf21Smootherd>(cfg_.ekf21);
+          ekf_ = &smoother_->filter();
+        } else {
+          ekf_own_ = std::make_unique<Ekf21d>(cfg_.ekf21);
+          ekf_ = ekf_own_.get();
+        }
         if (cfg_.q0) ekf_->setInitialOrientation(*cfg_.q0);
       }
       break;
@@ -270,7 +282,10 @@ Estimator::Estimator(const FilterConfig& cfg) : cfg_(cfg) {
 
 std::uint32_t Estimator::update(const ImuSample& s, double dt) {
   std::uint32_t flags = 0;
-  if (ekf_) {
+  if (smoother_) {
+    flags = s.has_mag ? smoother_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
+                      : smoother_->update(s.gyr_body, s.acc_body, dt);
+  } else if (ekf_) {
     flags = s.has_mag ? ekf_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
                       : ekf_->update(s.gyr_body, s.acc_body, dt);
   } else if (paper21_) {
