@@ -564,9 +564,12 @@ void Ekf21<T>::accumulateInit(const SampleIn& in) {
   bool still = in.acc_present && std::abs(la.norm() - c_.gravity) < T(2) * c_.rest_acc &&
                lg.norm() < c_.init_bias_bound;
   if (still && w.n > 0) {
-    const Vec3T gmean = w.gyr / T(w.n);
-    still = (lg - gmean).norm() < c_.rest_gyr && (la - w.acc_first).norm() < c_.rest_acc &&
-            gmean.norm() < c_.init_bias_bound;
+    // The window's mean of the low-passed rate, not of the raw one: a raw sample's noise grows as
+    // √rate (at 1000 Hz a typical MEMS gyroscope's is ≈ 0.06 rad/s per axis) and the mean of the
+    // first few raw samples would fail the test for that alone.
+    const Vec3T lmean = w.lp_gyr / T(w.n);
+    still = (lg - lmean).norm() < c_.rest_gyr && (la - w.acc_first).norm() < c_.rest_acc &&
+            lmean.norm() < c_.init_bias_bound;
     if (still && has_mag && w.mag_n > 0) {
       still = (s_.rest.lp_mag - w.mag_first).norm() < rel_tol * w.mag_first.norm();
     }
@@ -585,6 +588,7 @@ void Ekf21<T>::accumulateInit(const SampleIn& in) {
     if (has_mag && w.mag_n == 0) w.mag_first = s_.rest.lp_mag;
     w.gyr += gyr;
     w.gyr_sq += gyr.cwiseProduct(gyr);
+    w.lp_gyr += lg;
     w.acc += acc;
     if (has_mag) {
       w.mag += mag;

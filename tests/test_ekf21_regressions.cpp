@@ -318,3 +318,29 @@ TEST(Ekf21Regression, NonPositiveDefiniteUpdateIsFlagged) {
   EXPECT_FALSE(fl & kFlagReinitialised);
   EXPECT_EQ(f.diagnostics().skipped_updates, 1u);
 }
+
+// The still window is found at any sampling rate: the still tests compare the low-passed rate with
+// the window's mean of the low-passed rate (a raw sample's noise grows as √rate and broke the test
+// at 1000 Hz, where no still window was found and the gyroscope noise stayed unmeasured), and the
+// noise density measured in it is the simulator's.
+TEST(Ekf21Regression, StillWindowAtEveryRate) {
+  for (const double rate : {50.0, 100.0, 200.0, 1000.0}) {
+    SimConfig c = simScenario("slow");
+    c.rate_hz = rate;
+    const SimResult sim = simulate(c);
+    Ekf21d f;
+    double done_at = -1;
+    for (std::size_t i = 0; i < sim.imu.size() && done_at < 0; ++i) {
+      const auto& s = sim.imu[i];
+      f.update(s.gyr_body, s.acc_body, s.mag_body, i == 0 ? 0.0 : 1.0 / rate);
+      if (f.getState().init_done) done_at = s.t;
+    }
+    const auto& r = f.getState().rest;
+    const double density = r.gyr_var >= 0 ? std::sqrt(r.gyr_var / rate) : -1;
+    std::printf("%6.0f Hz: still window done at %.2f s, gyroscope noise %.5f rad/s/√Hz (simulated %.5f)\n",
+                rate, done_at, density, c.gyr_noise);
+    EXPECT_GT(done_at, 0) << rate;
+    EXPECT_LT(done_at, 2.5) << rate;
+    EXPECT_NEAR(density, c.gyr_noise, 0.2 * c.gyr_noise) << rate;
+  }
+}

@@ -134,6 +134,7 @@ struct ORIENT_API Ekf21InitWindow {
   T win_time = T(0);  ///< s, duration of the current still candidate window
   Vec3<T> gyr = Vec3<T>::Zero(), acc = Vec3<T>::Zero(), mag = Vec3<T>::Zero();  ///< sums
   Vec3<T> gyr_sq = Vec3<T>::Zero(), mag_sq = Vec3<T>::Zero();  ///< sums of squares (noise estimate)
+  Vec3<T> lp_gyr = Vec3<T>::Zero();  ///< sum of the low-passed rate (the still tests compare like with like)
   Vec3<T> acc_first = Vec3<T>::Zero();  ///< low-passed specific force at the window's start
   Vec3<T> mag_first = Vec3<T>::Zero();  ///< low-passed field at the window's start
   long n = 0, mag_n = 0;
