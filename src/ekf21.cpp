@@ -198,6 +198,9 @@ void Ekf21<T>::initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, 
                               const Vec3T& gyr_mean, T window_time) {
   const Vec3T up = acc.normalized();
   bool heading_known = false;
+  // A heading taken from the field before (a window without magnetometer samples) is kept.
+  const bool keep_heading = s_.heading_from_field && !s_.q0_given;
+  const T kept_heading_var = s_.P(2, 2);
   if (!s_.q0_given) {
     Vec3T east = has_mag ? Vec3T(mag.cross(up)) : Vec3T::Zero();
     if (has_mag && east.norm() > T(1e-3) * mag.norm()) {
@@ -212,9 +215,11 @@ void Ekf21<T>::initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, 
     } else {
       const T roll = std::atan2(up(1), up(2));  // eq. (11)
       const T pitch = std::atan2(-up(0), std::sqrt(up(1) * up(1) + up(2) * up(2)));
-      s_.q_earth_body = eulerToQuat(roll, pitch, T(0));
+      const T yaw = keep_heading ? quatToEuler(s_.q_earth_body)(2) : T(0);
+      s_.q_earth_body = eulerToQuat(roll, pitch, yaw);
     }
   }
+  s_.heading_from_field = heading_known || keep_heading;
   // Earth field magnitude and dip (eq. (7)) from the same samples, unless given.
   if (has_mag && !s_.mag_ref_fixed) {
     const T mn = mag.norm();
@@ -237,6 +242,8 @@ void Ekf21<T>::initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, 
   }
   s_.P(0, 0) = s_.P(1, 1) = tilt_sigma * tilt_sigma;
   s_.P(2, 2) = heading_sigma * heading_sigma;
+  if (keep_heading && !heading_known && kept_heading_var > T(0))
+    s_.P(2, 2) = std::min(s_.P(2, 2), kept_heading_var);
   T bg_sigma = T(p_.gyr_bias_sigma0);
   if (still && window_time > T(0)) {
     // eq. (13) ff.: the gyroscope bias is the mean rate of the still window.
@@ -547,9 +554,19 @@ void Ekf21<T>::accumulateInit(const SampleIn& in) {
   w.time += dt;
   const T an = acc.norm();
   // Running estimate of |m_n| and δ while no still window has fixed them.
-  if (has_mag && in.acc_present && an > T(0)) {
+  // Without an accelerometer sample in the same interval, the current estimate gives the vertical.
+  if (has_mag) {
+    T sin_dip;
+    if (in.acc_present && an > T(0)) {
+      sin_dip = -acc.dot(mag) / (an * mag.norm());
+    } else {
+      const QuatT& q = s_.q_earth_body;
+      const Vec3T up_body(T(2) * (q.x() * q.z() - q.w() * q.y()), T(2) * (q.y() * q.z() + q.w() * q.x()),
+                          T(1) - T(2) * (q.x() * q.x() + q.y() * q.y()));
+      sin_dip = -up_body.dot(mag) / mag.norm();
+    }
     w.ref_norm_sum += mag.norm();
-    w.ref_dip_sum += std::asin(std::clamp(-acc.dot(mag) / (an * mag.norm()), T(-1), T(1)));
+    w.ref_dip_sum += std::asin(std::clamp(sin_dip, T(-1), T(1)));
     w.ref_n += 1;
     if (!s_.mag_ref_fixed) setMagRef(w.ref_norm_sum / T(w.ref_n), w.ref_dip_sum / T(w.ref_n));
   }
@@ -561,8 +578,11 @@ void Ekf21<T>::accumulateInit(const SampleIn& in) {
   const Vec3T& lg = s_.rest.lp_gyr;
   const Vec3T& la = s_.rest.lp_acc;
   const T rel_tol = c_.rest_acc / c_.gravity;
-  bool still = in.acc_present && std::abs(la.norm() - c_.gravity) < T(2) * c_.rest_acc &&
-               lg.norm() < c_.init_bias_bound;
+  // A sample without an accelerometer reading is tested on the low-passed specific force so far
+  // (the accelerometer's last samples), so that a slower accelerometer does not break the window.
+  const bool acc_known = in.acc_present || la.squaredNorm() > T(0);
+  bool still =
+      acc_known && std::abs(la.norm() - c_.gravity) < T(2) * c_.rest_acc && lg.norm() < c_.init_bias_bound;
   if (still && w.n > 0) {
     const Vec3T gmean = w.gyr / T(w.n);
     still = (lg - gmean).norm() < c_.rest_gyr && (la - w.acc_first).norm() < c_.rest_acc &&
@@ -585,7 +605,10 @@ void Ekf21<T>::accumulateInit(const SampleIn& in) {
     if (has_mag && w.mag_n == 0) w.mag_first = s_.rest.lp_mag;
     w.gyr += gyr;
     w.gyr_sq += gyr.cwiseProduct(gyr);
-    w.acc += acc;
+    if (in.acc_present) {
+      w.acc += acc;
+      w.acc_n += 1;
+    }
     if (has_mag) {
       w.mag += mag;
       w.mag_sq += mag.cwiseProduct(mag);
@@ -593,12 +616,12 @@ void Ekf21<T>::accumulateInit(const SampleIn& in) {
     }
     w.n += 1;
     w.win_time += dt;
-    if (w.win_time >= T(p_.init_window)) {
+    if (w.win_time >= T(p_.init_window) && w.acc_n > 0) {
       const T n = T(w.n);
       const bool wm = w.mag_n > 0;  // a slower magnetometer is present on part of the samples
       const Vec3T gmean = w.gyr / n;
       const Vec3T mmean = wm ? Vec3T(w.mag / T(w.mag_n)) : Vec3T::Zero();
-      initialiseFrom(w.acc / n, mmean, wm, true, gmean, w.win_time);
+      initialiseFrom(w.acc / T(w.acc_n), mmean, wm, true, gmean, w.win_time);
       // The sensor's own noise, from the still window: per-sample variance averaged over the axes
       // (the rest detector's thresholds follow from it).
       if (w.n > 1) {
@@ -640,16 +663,29 @@ void Ekf21<T>::computeOutputs(const SampleIn& in) {
 }
 
 // Stage 1: what of this sample can be used. The time update needs a finite gyroscope reading and a
-// finite dt (> 0 once initialised); without them the sample is rejected whole, the state is not
-// touched, and its dt is carried forward so that the next sample integrates the whole interval. A
-// non-finite (or all-zero) accelerometer or magnetometer reading only skips that sensor's
-// correction.
+// finite dt (> 0 once initialised); without them the sample is rejected whole, the estimate is not
+// touched, its dt is carried forward so that the next sample integrates the whole interval, and its
+// accelerometer and magnetometer readings are held for that sample. A missing (nullptr), non-finite
+// or all-zero accelerometer or magnetometer reading only skips that sensor's correction.
 template <typename T>
-bool Ekf21<T>::admit(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt, SampleIn* in,
+bool Ekf21<T>::admit(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt, SampleIn* in,
                      std::uint32_t* flags) {
+  const bool acc_ok = acc != nullptr && allFinite(*acc) && acc->squaredNorm() > T(0);
+  const T mn2 = mag != nullptr && allFinite(*mag) ? mag->squaredNorm() : T(0);
+  const bool mag_ok = mn2 > T(0) && mn2 < T(kMaxFieldNorm * kMaxFieldNorm);
   const bool dt_ok = std::isfinite(dt) && (dt > T(0) || !s_.initialised);
   if (!allFinite(gyr) || !dt_ok) {
     if (s_.initialised && std::isfinite(dt) && dt > T(0)) s_.pending_dt += dt;
+    // A row of the other sensors only (no gyroscope reading): their readings wait for the next
+    // admitted sample, where they are used together with its own.
+    if (acc_ok && std::isfinite(dt)) {
+      s_.held_acc += *acc;
+      s_.held_acc_n += 1;
+    }
+    if (mag_ok && std::isfinite(dt)) {
+      s_.held_mag += *mag;
+      s_.held_mag_n += 1;
+    }
     *flags |= kFlagRejected | (mag == nullptr ? std::uint32_t(kFlagNoMag) : 0u) |
               (s_.init_done ? 0u : std::uint32_t(kFlagInitialising));
     return false;
@@ -657,11 +693,22 @@ bool Ekf21<T>::admit(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt,
   in->gyr = gyr;
   in->dt = dt + s_.pending_dt;
   s_.pending_dt = T(0);
-  in->acc_present = allFinite(acc) && acc.squaredNorm() > T(0);
-  in->acc = in->acc_present ? acc : Vec3T::Zero();
-  in->mag = mag != nullptr && allFinite(*mag) ? *mag : Vec3T::Zero();
-  const T mn2 = in->mag.squaredNorm();
-  in->mag_present = mn2 > T(0) && mn2 < T(kMaxFieldNorm * kMaxFieldNorm);
+  in->acc_present = acc_ok;
+  in->acc = acc_ok ? *acc : Vec3T::Zero();
+  in->mag_present = mag_ok;
+  in->mag = mag_ok ? *mag : Vec3T::Zero();
+  if (s_.held_acc_n > 0) {
+    in->acc = (in->acc + s_.held_acc) / T(s_.held_acc_n + (acc_ok ? 1 : 0));
+    in->acc_present = true;
+    s_.held_acc.setZero();
+    s_.held_acc_n = 0;
+  }
+  if (s_.held_mag_n > 0) {
+    in->mag = (in->mag + s_.held_mag) / T(s_.held_mag_n + (mag_ok ? 1 : 0));
+    in->mag_present = true;
+    s_.held_mag.setZero();
+    s_.held_mag_n = 0;
+  }
   if (!in->mag_present) *flags |= kFlagNoMag;
   if (!in->acc_present) *flags |= kFlagAccSkipped;
   // Each sensor's own interval: the time since its last present sample (a magnetometer at a tenth
@@ -671,6 +718,8 @@ bool Ekf21<T>::admit(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt,
   // sample after a dropout is one sample, not the average of the dropout).
   s_.acc_dt += in->dt;
   s_.mag_dt += in->dt;
+  in->elapsed_acc = s_.acc_dt;
+  in->elapsed_mag = s_.mag_dt;
   in->dt_acc = sensorInterval(s_.acc_dt, &s_.acc_period, in->acc_present);
   in->dt_mag = sensorInterval(s_.mag_dt, &s_.mag_period, in->mag_present);
   if (in->acc_present) s_.acc_dt = T(0);
@@ -749,8 +798,17 @@ void Ekf21<T>::lowpassStillTests(const SampleIn& in, T k) {
     return;
   }
   r.lp_gyr += k * (in.gyr - r.lp_gyr);
-  if (in.acc_present) r.lp_acc += k * (in.acc - r.lp_acc);
-  if (in.mag_present) r.lp_mag += r.lp_mag.squaredNorm() > T(0) ? Vec3T(k * (in.mag - r.lp_mag)) : in.mag;
+  // A slower accelerometer or magnetometer: the gain for the time since its own previous sample;
+  // the first sample of a sensor that was absent at the start sets its low-pass.
+  const T tau = T(p_.rest_filter_tau);
+  if (in.acc_present) {
+    const T ka = in.elapsed_acc == in.dt ? k : in.elapsed_acc / (tau + in.elapsed_acc);
+    r.lp_acc += r.lp_acc.squaredNorm() > T(0) ? Vec3T(ka * (in.acc - r.lp_acc)) : in.acc;
+  }
+  if (in.mag_present) {
+    const T km = in.elapsed_mag == in.dt ? k : in.elapsed_mag / (tau + in.elapsed_mag);
+    r.lp_mag += r.lp_mag.squaredNorm() > T(0) ? Vec3T(km * (in.mag - r.lp_mag)) : in.mag;
+  }
 }
 
 // Stage 5: accelerometer, y_a = Rᵀ(−g_n) + x_a + v_a, eq. (5), with the linear acceleration as
@@ -794,7 +852,12 @@ void Ekf21<T>::correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& 
 // heading re-acquisition, or the update.
 template <typename T>
 void Ekf21<T>::correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags) {
-  if (!in.mag_present || !(s_.mag_ref_earth.squaredNorm() > T(0))) return;
+  if (!in.mag_present) return;
+  if (!s_.heading_from_field && !s_.q0_given) {
+    headingFromField(in, flags);
+    return;
+  }
+  if (!(s_.mag_ref_earth.squaredNorm() > T(0))) return;
   const T dt = in.dt_mag;
   Ekf21MagGate<T>& gate = s_.mag_gate;
   const Mat3<T> Rm = s_.q_earth_body.toRotationMatrix();
@@ -860,6 +923,35 @@ void Ekf21<T>::correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   if (inflated) *flags |= kFlagMagInflated;
 }
 
+// The first usable magnetometer sample of a filter initialised without one (the magnetometer
+// starts late, or samples more rarely than the first samples and the still window caught): the
+// heading so far is arbitrary (0), so it is set from this field, tilt kept, as eq. (12)–(13) would
+// have; the earth field's norm and dip come from it too unless known. The heading's variance starts
+// over at init_heading_sigma_deg (one sample, a tilt that may be provisional).
+template <typename T>
+void Ekf21<T>::headingFromField(const SampleIn& in, std::uint32_t* flags) {
+  const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
+  const Vec3T m_earth = R * (in.mag - s_.bias_mag);
+  const T norm = m_earth.norm();
+  const T horiz = std::sqrt(m_earth(0) * m_earth(0) + m_earth(1) * m_earth(1));
+  if (!(horiz > T(1e-3) * norm)) return;  // a vertical field gives no heading: wait for another
+  if (!s_.mag_ref_fixed || !(s_.mag_ref_earth.squaredNorm() > T(0))) {
+    setMagRef(norm, std::atan2(-m_earth(2), horiz));
+    s_.P.template bottomRows<2>().setZero();
+    s_.P.template rightCols<2>().setZero();
+    s_.P(12, 12) = s_.P(13, 13) = T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0);
+  }
+  const T alpha = std::atan2(m_earth(0), m_earth(1));
+  s_.q_earth_body = (QuatT(Eigen::AngleAxis<T>(alpha, Vec3T::UnitZ())) * s_.q_earth_body).normalized();
+  const T hs = deg2rad(T(p_.init_heading_sigma_deg));
+  s_.P.row(2).setZero();
+  s_.P.col(2).setZero();
+  s_.P(2, 2) = hs * hs;
+  s_.heading_from_field = true;
+  s_.mag_gate.heading_off_time = T(0);
+  *flags |= kFlagReinitialised;
+}
+
 // Stage 7: rest detection (beyond the paper): still for rest_time → zero-rate update
 // y_g = x_g + v_g. Still means: the low-passed rate within rest_sigmas standard deviations of the
 // bias (the low-passed noise of the sensor, measured in the initial still window, plus the bias's
@@ -873,7 +965,9 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   if (!p_.rest_detection) return;
   Ekf21RestDetector<T>& r = s_.rest;
   const Vec3T dw = r.lp_gyr - s_.bias_gyr;
-  bool still_now = in.acc_present && (r.lp_acc - r.acc_ref).norm() < c_.rest_acc;
+  // Between the samples of a slower accelerometer its low-passed value so far is tested.
+  bool still_now =
+      (in.acc_present || r.lp_acc.squaredNorm() > T(0)) && (r.lp_acc - r.acc_ref).norm() < c_.rest_acc;
   const bool noise_known = p_.rest_sigmas > 0 && r.gyr_var >= T(0);
   if (noise_known) {
     const T k2 = T(p_.rest_sigmas * p_.rest_sigmas);
@@ -884,7 +978,13 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
     const T gyr_allow = T(3) * (r.gyr_var * lp_factor + r.bias_var0 + c_.gyr_rw2 * r.since_init);
     still_now = still_now && dw.squaredNorm() <= k2 * gyr_allow;
     if (in.mag_present && r.mag_var >= T(0)) {
-      const T mag_allow = T(6) * r.mag_var * lp_factor;  // two low-passed values, three axes
+      // two low-passed values, three axes; the low-pass gain of a slower magnetometer is its own
+      T mag_factor = lp_factor;
+      if (in.elapsed_mag != in.dt) {
+        const T km = in.elapsed_mag / (T(p_.rest_filter_tau) + in.elapsed_mag);
+        mag_factor = km / (T(2) - km);
+      }
+      const T mag_allow = T(6) * r.mag_var * mag_factor;
       still_now = still_now && (r.lp_mag - r.mag_ref).squaredNorm() <= k2 * mag_allow;
     }
   } else {
@@ -905,7 +1005,7 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
 }
 
 template <typename T>
-std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt) {
+std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt) {
   s_.samples += 1;
   std::uint32_t flags = 0;
   SampleIn in;
@@ -1088,12 +1188,17 @@ bool Ekf21<T>::healthy(bool full) const {
 
 template <typename T>
 std::uint32_t Ekf21<T>::update(const Vec3T& gyr, const Vec3T& acc, const Vec3T& mag, T dt) {
-  return step(gyr, acc, &mag, dt);
+  return step(gyr, &acc, &mag, dt);
 }
 
 template <typename T>
 std::uint32_t Ekf21<T>::update(const Vec3T& gyr, const Vec3T& acc, T dt) {
-  return step(gyr, acc, nullptr, dt);
+  return step(gyr, &acc, nullptr, dt);
+}
+
+template <typename T>
+std::uint32_t Ekf21<T>::update(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt) {
+  return step(gyr, acc, mag, dt);
 }
 
 template <typename T>

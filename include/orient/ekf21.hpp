@@ -136,7 +136,8 @@ struct ORIENT_API Ekf21InitWindow {
   Vec3<T> gyr_sq = Vec3<T>::Zero(), mag_sq = Vec3<T>::Zero();  ///< sums of squares (noise estimate)
   Vec3<T> acc_first = Vec3<T>::Zero();  ///< low-passed specific force at the window's start
   Vec3<T> mag_first = Vec3<T>::Zero();  ///< low-passed field at the window's start
-  long n = 0, mag_n = 0;
+  long n = 0, acc_n = 0,
+       mag_n = 0;  ///< samples in the window (gyroscope), with an accelerometer / magnetometer
   T ref_norm_sum = T(0), ref_dip_sum = T(0);  ///< running sums for m_n when starting in motion
   long ref_n = 0;
 };
@@ -188,12 +189,19 @@ struct ORIENT_API Ekf21State {
   T pending_dt = T(0);                     ///< s of rejected samples, added to the next admitted one
   T acc_dt = T(0), mag_dt = T(0);          ///< s since the last present accelerometer / magnetometer sample
   T acc_period = T(0), mag_period = T(0);  ///< s, running-mean periods of the two sensors (0: none yet)
+  /// Accelerometer / magnetometer readings of samples rejected whole (no usable gyroscope reading),
+  /// summed with their counts: the next admitted sample uses their mean together with its own.
+  Vec3<T> held_acc = Vec3<T>::Zero(), held_mag = Vec3<T>::Zero();
+  std::uint32_t held_acc_n = 0, held_mag_n = 0;
   // --- initialisation ---
   bool initialised = false;    ///< a first estimate exists
   bool init_done = false;      ///< initialisation finished (still window found or wait expired)
   bool mag_ref_fixed = false;  ///< m_n fixed (given, or estimated from the initial window)
   bool q0_given = false;       ///< orientation was set explicitly
-  T q0_sigma = T(0.2);         ///< rad, initial std of an explicitly given orientation
+  /// The heading has been taken from a magnetometer reading (or given): until then the first usable
+  /// one sets it (a magnetometer that starts late or samples rarely).
+  bool heading_from_field = false;
+  T q0_sigma = T(0.2);  ///< rad, initial std of an explicitly given orientation
   Ekf21InitWindow<T> init;
   // --- detectors ---
   Ekf21MagGate<T> mag_gate;
@@ -240,6 +248,11 @@ struct ORIENT_API Ekf21BatchInput {
   std::span<const T> mag_body;  ///< 3N values, µT; empty = 6D
   std::span<const T> t;         ///< N timestamps, s; empty = constant dt
   T dt = T(0);                  ///< s, used when t is empty
+  /// Per-sensor presence masks, N values each (non-zero: the row has a sample of that sensor);
+  /// empty = present wherever the reading is finite. A row whose gyroscope is non-finite is a
+  /// sample of the other sensors only: they are used at the next row with a gyroscope reading.
+  std::span<const std::uint8_t> acc_present;
+  std::span<const std::uint8_t> mag_present;
 };
 
 /// Output of the batch call; each span is either empty (not wanted) or sized for N rows.
@@ -273,6 +286,13 @@ class ORIENT_API Ekf21 {
   std::uint32_t update(const Vec3T& gyr_body, const Vec3T& acc_body, const Vec3T& mag_body, T dt);
   /// 6D update (no magnetometer): heading is then only propagated.
   std::uint32_t update(const Vec3T& gyr_body, const Vec3T& acc_body, T dt);
+  /// Multi-rate update: one gyroscope sample (the time update over dt, s since the previous one)
+  /// with whatever accelerometer and magnetometer samples arrived with it; nullptr (or a non-finite
+  /// reading) = none of that sensor in this interval, so its correction is skipped, and each
+  /// correction's noise variance uses the time since that sensor's own previous sample. Same
+  /// filter as the other overloads (which are this one with both present, or mag absent).
+  /// Allocates nothing.
+  std::uint32_t update(const Vec3T& gyr_body, const Vec3T* acc_body, const Vec3T* mag_body, T dt);
   /// Batch update over N samples (see Ekf21BatchInput). Throws std::invalid_argument on size mismatch.
   void updateBatch(const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<T>& out);
 
@@ -337,12 +357,13 @@ class ORIENT_API Ekf21 {
   /// A sample as admitted by the first stage of step().
   struct SampleIn {
     Vec3T gyr, acc, mag;
-    Vec3T gyr_integrated;            ///< rate integrated over a long gap (mean of the two ends)
-    T dt = T(0);                     ///< s, including the time of rejected samples before it
-    T dt_acc = T(0), dt_mag = T(0);  ///< s since the sensor's previous present sample
-    bool acc_present = false;        ///< finite and non-zero
-    bool mag_present = false;        ///< finite, non-zero, below kMaxFieldNorm
-    bool long_gap = false;           ///< dt > max_dt
+    Vec3T gyr_integrated;                      ///< rate integrated over a long gap (mean of the two ends)
+    T dt = T(0);                               ///< s, including the time of rejected samples before it
+    T dt_acc = T(0), dt_mag = T(0);            ///< s the sensor's sample stands for (its period after a gap)
+    T elapsed_acc = T(0), elapsed_mag = T(0);  ///< s since the sensor's previous present sample
+    bool acc_present = false;                  ///< finite and non-zero
+    bool mag_present = false;                  ///< finite, non-zero, below kMaxFieldNorm
+    bool long_gap = false;                     ///< dt > max_dt
   };
   struct Coeffs {
     T gyr_n2, gyr_sat_n2, gyr_rw2, acc_n2, acc_rw2, mag_n2, mag_rw2, ref_rw2, rest_n2;
@@ -362,6 +383,7 @@ class ORIENT_API Ekf21 {
   void setup();
   void initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, bool still, const Vec3T& gyr_mean,
                       T window_time);
+  void headingFromField(const SampleIn& in, std::uint32_t* flags);
   void setMagRef(T norm, T dip_rad);
   Mat3<T> timeUpdate(const Vec3T& gyr, T dt, bool saturated);  ///< returns R of the propagated q
   /// Generic measurement update with H = I on a bias block (bias_block = 1, 2, 3: x_g, x_a, x_m)
@@ -374,8 +396,8 @@ class ORIENT_API Ekf21 {
   void accumulateInit(const SampleIn& in);
   void computeOutputs(const SampleIn& in);
   /// One sample through the stages below, in this order.
-  std::uint32_t step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt);
-  bool admit(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt, SampleIn* in, std::uint32_t* flags);
+  std::uint32_t step(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt);
+  bool admit(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt, SampleIn* in, std::uint32_t* flags);
   void handleGap(SampleIn* in, std::uint32_t* flags);
   T sensorInterval(T elapsed, T* period, bool present) const;
   bool initialiseFirst(const SampleIn& in, std::uint32_t* flags);
