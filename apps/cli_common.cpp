@@ -277,25 +277,27 @@ std::uint32_t Estimator::update(const ImuSample& s, double dt) {
     flags = s.has_mag ? paper21_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
                       : paper21_->update(s.gyr_body, s.acc_body, dt);
   } else {
-    const bool finite =
-        s.gyr_body.allFinite() && s.acc_body.allFinite() && (!s.has_mag || s.mag_body.allFinite());
+    // the baselines have no multi-rate input: a row without a magnetometer reading is a 6D update,
+    // one without a gyroscope or accelerometer reading is skipped
+    const bool finite = s.gyr_body.allFinite() && s.acc_body.allFinite();
+    const bool mag = s.has_mag && s.mag_body.allFinite();
     if (!finite) {
       flags = kFlagRejected;
     } else if (madgwick_) {
-      if (s.has_mag) {
+      if (mag) {
         madgwick_->update(s.gyr_body, s.acc_body, s.mag_body, dt);
       } else {
         madgwick_->update(s.gyr_body, s.acc_body, dt);
       }
     } else {
-      if (s.has_mag) {
+      if (mag) {
         mahony_->update(s.gyr_body, s.acc_body, s.mag_body, dt);
       } else {
         mahony_->update(s.gyr_body, s.acc_body, dt);
       }
     }
     if (finite) last_gyr_ = s.gyr_body;
-    if (!s.has_mag) flags |= kFlagNoMag;
+    if (!mag) flags |= kFlagNoMag;
   }
   last_flags_ = flags;
   return flags;
@@ -817,6 +819,86 @@ bool hdf5Extension(const std::string& path) {
 
 }  // namespace
 
+/// Separate per-sensor CSV files (orient run --gyr G.csv --acc A.csv [--mag M.csv]): each read whole
+/// (its own time column, its own rate), merged by mergeSensorStreams() into one sample per distinct
+/// time stamp; a sensor without a reading at that time is NaN (absent) in it.
+class MergedSensorSource final : public SampleSource {
+ public:
+  MergedSensorSource(const std::array<std::string, 3>& paths, const CsvReadOptions& base) {
+    static constexpr std::array<const char*, 3> kWhat{"gyroscope", "accelerometer", "magnetometer"};
+    std::array<std::vector<SensorReading>, 3> streams;
+    std::vector<std::string> names;
+    for (std::size_t k = 0; k < 3; ++k) {
+      names.push_back(paths[k]);
+      if (paths[k].empty()) continue;
+      if (!name_.empty()) name_ += "+";
+      name_ += paths[k];
+      std::error_code ec;
+      size_ += fs::file_size(paths[k], ec);
+      streams[k] = readSensor(paths[k], k, base, kWhat[k]);
+    }
+    has_mag_ = !paths[2].empty();
+    samples_ = mergeSensorStreams(streams[0], streams[1], streams[2], names);
+  }
+  bool nextRaw(ImuSample& s) override {
+    if (i_ >= samples_.size()) return false;
+    s = samples_[i_++];
+    return true;
+  }
+  std::size_t location() const override { return i_; }
+  const char* locationKind() const override { return "merged sample"; }
+  bool hasMag() const override { return has_mag_ && !no_mag_; }
+  double progress() const override {
+    return samples_.empty() ? 1.0 : static_cast<double>(i_) / static_cast<double>(samples_.size());
+  }
+  std::uint64_t sizeBytes() const override { return size_; }
+  bool merged() const override { return true; }
+
+ private:
+  /// The file of sensor k: the time column and x,y,z (or the sensor's own names, gx,gy,gz, ...).
+  static std::vector<SensorReading> readSensor(const std::string& path, std::size_t k,
+                                               const CsvReadOptions& base, const char* what) {
+    const auto attempt = [&](bool xyz) {
+      CsvReadOptions o = base;
+      o.sensor_columns_optional = true;
+      o.require_mag = false;
+      for (std::size_t c = 1; c < kNumImuColumns; ++c) {
+        const bool mine = c >= 1 + 3 * k && c < 4 + 3 * k;
+        if (!mine) {
+          o.columns.names[c] = "\x01unused";  // a control byte: never a header name
+        } else if (xyz) {
+          o.columns.names[c] = std::string(1, static_cast<char>('x' + (c - 1) % 3));
+        }
+      }
+      return o;
+    };
+    std::optional<CsvImuReader> reader;
+    try {
+      reader.emplace(path, attempt(true));
+    } catch (const DataError& e) {
+      if (std::string_view(e.message()).find("missing required") == std::string_view::npos) throw;
+      try {
+        reader.emplace(path, attempt(false));
+      } catch (const DataError&) {
+        throw DataError(e.file(), e.line(), e.column(), e.column_name(),
+                        fmt::format("{} (a {} file has a time column and x,y,z)", e.message(), what));
+      }
+    }
+    std::vector<SensorReading> out;
+    ImuSample s;
+    while (reader->next(s)) {
+      const Vec3<double>& v = k == 0 ? s.gyr_body : k == 1 ? s.acc_body : s.mag_body;
+      out.push_back({s.t, v});
+    }
+    return out;
+  }
+
+  std::vector<ImuSample> samples_;
+  std::size_t i_ = 0;
+  std::uint64_t size_ = 0;
+  bool has_mag_ = false;
+};
+
 bool hasHdf5Signature(const std::string& path) {
   static constexpr char kSig[8] = {'\x89', 'H', 'D', 'F', '\r', '\n', '\x1a', '\n'};
   std::ifstream f(path, std::ios::binary);
@@ -869,6 +951,28 @@ std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOpt
   // HDF5 input is SI by definition: check it against the default units
   const bool hdf5 = dynamic_cast<Hdf5Source*>(src.get()) != nullptr;
   src->plausibility_ = std::make_unique<InputPlausibility>(hdf5 ? CsvReadOptions{} : csv);
+  return src;
+}
+
+std::unique_ptr<SampleSource> openSensorFiles(const std::array<std::string, 3>& paths,
+                                              const InputOptions& o) {
+  if (paths[0].empty() || paths[1].empty())
+    throw UsageError("separate sensor files need at least --gyr FILE and --acc FILE (and --mag FILE for 9D)");
+  if (o.rate_hz > 0)
+    throw UsageError("--rate does not apply to separate sensor files: each has its own time column");
+  if (o.no_header) throw UsageError("--no-header does not apply to separate sensor files (header t,x,y,z)");
+  for (const auto& p : paths) {
+    if (p.empty()) continue;
+    if (p == "-") throw UsageError("separate sensor files must be files, not '-'");
+    std::error_code ec;
+    const auto st = fs::status(p, ec);
+    if (!fs::exists(st)) throw IoError(p, "no such file");
+    if (!fs::is_regular_file(st)) throw IoError(p, "is not a regular file");
+  }
+  auto src = std::make_unique<MergedSensorSource>(paths, toCsvOptions(o));
+  src->remap_ = o.remap.empty() ? Remap{} : parseRemap(o.remap);
+  src->no_mag_ = o.no_mag;
+  src->strict_ = o.strict;
   return src;
 }
 

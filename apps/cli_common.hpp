@@ -164,6 +164,8 @@ class SampleSource {
   [[nodiscard]] virtual std::uint64_t sizeBytes() const { return 0; }
   /// True for stdin: rows should be written (and flushed) as soon as they are computed.
   [[nodiscard]] virtual bool live() const { return false; }
+  /// True for separate sensor files merged by time (openSensorFiles).
+  [[nodiscard]] virtual bool merged() const { return false; }
   [[nodiscard]] const std::string& name() const { return name_; }
   /// "FILE:LINE" / "FILE: sample N" for messages about the last sample.
   [[nodiscard]] std::string where() const;
@@ -191,6 +193,8 @@ class SampleSource {
   std::unique_ptr<InputPlausibility> plausibility_;  ///< null once its findings are reported
 
   friend std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOptions& o);
+  friend std::unique_ptr<SampleSource> openSensorFiles(const std::array<std::string, 3>& paths,
+                                                       const InputOptions& o);
 };
 /// From now on SIGINT / SIGTERM / SIGHUP do not end the process: they set a flag that makes a live
 /// source (stdin, a FIFO) report the end of its input, so that a live run ends normally.
@@ -201,6 +205,11 @@ int liveInputSignal();
 /// /dev/fd/N, is read once as a live stream like stdin; HDF5 recognised by extension .h5/.hdf5/.he5 or its
 /// signature).
 std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOptions& o);
+/// Separate CSV files of the gyroscope, accelerometer and (optional, "" = none) magnetometer, each
+/// with its own time column and x,y,z (or the sensor's --columns names), merged in time order
+/// (mergeSensorStreams): one sample per distinct time stamp, NaN for the sensors without a reading
+/// then. Units, --columns t=..., --remap, --no-mag apply; --rate and --no-header do not.
+std::unique_ptr<SampleSource> openSensorFiles(const std::array<std::string, 3>& paths, const InputOptions& o);
 /// True when the file starts with the HDF5 signature.
 bool hasHdf5Signature(const std::string& path);
 

@@ -52,6 +52,7 @@ class ExitWith : public Error {
 
 struct RunOptions {
   std::vector<std::string> inputs;
+  std::array<std::string, 3> sensor_files;  ///< --gyr, --acc, --mag ("" = not given)
   InputOptions in;
   FilterOptions filter;
   OutputOptions out;
@@ -393,12 +394,34 @@ std::string fmtDt(double s) {
   return fmt::format("{:.3g} s", s);
 }
 
+/// A sensor absent in a row: all three values NaN (empty fields, "nan", or no reading at this time
+/// stamp in merged sensor files).
+bool absent(const Vec3<double>& v) { return std::isnan(v(0)) && std::isnan(v(1)) && std::isnan(v(2)); }
+
+/// A sensor reading that is present but not usable: some values NaN or any Inf.
+bool badReading(const Vec3<double>& v) { return !v.allFinite() && !absent(v); }
+
 const char* nonFiniteSensor(const ImuSample& s) {
-  if (!s.gyr_body.allFinite()) return "gyroscope";
-  if (!s.acc_body.allFinite()) return "accelerometer";
-  if (s.has_mag && !s.mag_body.allFinite()) return "magnetometer";
+  if (badReading(s.gyr_body)) return "gyroscope";
+  if (badReading(s.acc_body)) return "accelerometer";
+  if (s.has_mag && badReading(s.mag_body)) return "magnetometer";
   return nullptr;
 }
+
+/// How many samples of one sensor the input had, and over which time span (its rate).
+struct SensorCount {
+  std::size_t n = 0;
+  double t_first = 0, t_last = 0;
+  void add(double t) {
+    if (n++ == 0) t_first = t;
+    t_last = t;
+  }
+  [[nodiscard]] std::string describe(const char* what) const {
+    if (n == 0) return fmt::format("{} none", what);
+    if (n < 2 || !(t_last > t_first)) return fmt::format("{} {}", what, n);
+    return fmt::format("{} {} ({:.4g} Hz)", what, n, static_cast<double>(n - 1) / (t_last - t_first));
+  }
+};
 
 /// A time stamp for the summary: epoch-sized values in fixed notation (not "1.7e+09").
 std::string fmtTime(double t) {
@@ -433,7 +456,8 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
   FileResult res;
   res.input = input;
   const bool fail_on_bad = o.on_bad_sample == "fail";
-  auto src = openSource(input, o.in);
+  auto src = input.empty() ? openSensorFiles(o.sensor_files, o.in) : openSource(input, o.in);
+  const bool merged = src->merged();     // separate sensor files: a row per gyroscope sample
   src->setReportBadLinesAtEnd(o.quiet);  // else listed in the summary
   const bool live = src->live();
   const OutKind kind = outKind(o, out_path);
@@ -475,13 +499,15 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
   Progress progress(!multi && !o.no_progress && !live);
 
   TimeStats ts(o.in.rate_hz > 0 ? 1.0 / o.in.rate_hz : 0.0);
-  std::size_t n = 0, written = 0;
+  std::size_t n = 0, written = 0, out_rows = 0;
   std::size_t bad_time_nonfinite = 0, bad_time_order = 0, filter_rejected = 0;
   std::array<std::size_t, 3> nonfinite{0, 0, 0};  // gyr, acc, mag
   std::array<std::size_t, 12> flag_counts{};
+  std::array<SensorCount, 3> sensor_counts{};       // gyr, acc, mag
+  std::array<std::size_t, 3> absent_rows{0, 0, 0};  // rows without gyr, acc, mag
   double t_first = std::numeric_limits<double>::quiet_NaN(), t_last = t_first;
-  double t_prev = 0;
-  bool have_prev = false;
+  double t_prev = 0, t_prev_gyr = 0;
+  bool have_prev = false, have_prev_gyr = false;
   std::array<double, kNumEstimateColumns> row{};
   ImuSample s;
   while (src->next(s)) {
@@ -510,7 +536,17 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
         if (s.has_mag) s.mag_body = cal->applyMag(s.mag_body);
       }
       flags = est.update(s, dt);
-      if (have_prev) ts.add(dt, s.t, src->location());
+      const bool has_gyr = !absent(s.gyr_body);
+      if (has_gyr) {
+        if (have_prev_gyr) ts.add(s.t - t_prev_gyr, s.t, src->location());
+        t_prev_gyr = s.t;
+        have_prev_gyr = true;
+      }
+      const std::array<bool, 3> here{has_gyr, !absent(s.acc_body), s.has_mag && !absent(s.mag_body)};
+      for (std::size_t k = 0; k < 3; ++k) {
+        if (here[k]) sensor_counts[k].add(s.t);
+        if (!here[k] && (k < 2 || s.has_mag)) ++absent_rows[k];
+      }
       if (!have_prev) t_first = s.t;
       t_last = s.t;
       t_prev = s.t;
@@ -519,12 +555,21 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
         if (!s.gyr_body.allFinite()) ++nonfinite[0];
         if (!s.acc_body.allFinite()) ++nonfinite[1];
         if (s.has_mag && !s.mag_body.allFinite()) ++nonfinite[2];
-      } else if ((flags & kFlagRejected) != 0) {
+      } else if ((flags & kFlagRejected) != 0 && !absent(s.gyr_body)) {
         ++filter_rejected;
       }
     }
-    for (std::size_t b = 0; b < flag_counts.size(); ++b) flag_counts[b] += (flags >> b) & 1u;
-    if ((n - 1) % o.out.every == 0) {
+    // A row without a gyroscope reading (its accelerometer / magnetometer readings wait for the next
+    // gyroscope sample) is not counted as rejected; merged sensor files write no row for it.
+    const bool gyr_row = !time_ok || !absent(s.gyr_body);
+    if (gyr_row)
+      for (std::size_t b = 0; b < flag_counts.size(); ++b) flag_counts[b] += (flags >> b) & 1u;
+    if (merged && !gyr_row) {
+      progress.update(src->progress(), n);
+      continue;
+    }
+    ++out_rows;
+    if ((out_rows - 1) % o.out.every == 0) {
       row[0] = s.t;
       est.fillRow(row, flags);
       pipe.push(row);
@@ -564,7 +609,23 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
                interrupted == SIGINT    ? "SIGINT"
                : interrupted == SIGTERM ? "SIGTERM"
                                         : "SIGHUP");
-  fmt::print(stderr, "  samples read: {}, rows written: {}\n", n, written);
+  fmt::print(stderr, "  samples read: {}{}, rows written: {}\n", n,
+             merged ? " (merged from the sensor files; a row per gyroscope sample)" : "", written);
+  fmt::print(stderr, "  sensors: {}, {}{}\n", sensor_counts[0].describe("gyroscope"),
+             sensor_counts[1].describe("accelerometer"),
+             src->hasMag() ? ", " + sensor_counts[2].describe("magnetometer") : std::string());
+  if (absent_rows[0] + absent_rows[1] + absent_rows[2] > 0) {
+    std::string what;
+    const auto add = [&](std::size_t k, const char* name, const char* effect) {
+      if (absent_rows[k] == 0) return;
+      if (!what.empty()) what.append("; ");
+      what.append(fmt::format("{} without {} ({})", absent_rows[k], name, effect));
+    };
+    add(0, "gyroscope", "no time update: their readings are used at the next gyroscope sample");
+    add(1, "accelerometer", "accelerometer correction skipped, flag 512");
+    add(2, "magnetometer", "magnetometer correction skipped, flag 256");
+    fmt::print(stderr, "  rows with a sensor absent: {}\n", what);
+  }
   if (src->badLineCount() > 0)
     fmt::print(stderr, "  malformed lines skipped (--on-bad-line skip; no output row): {}\n",
                src->badLineSummary());
@@ -764,6 +825,21 @@ void runMany(const RunOptions& o, const std::vector<std::string>& files) {
 }
 
 void runCommand(const RunOptions& o) {
+  const bool sensor_files =
+      !o.sensor_files[0].empty() || !o.sensor_files[1].empty() || !o.sensor_files[2].empty();
+  if (sensor_files) {
+    if (!o.inputs.empty())
+      throw UsageError("orient run: give either input files or --gyr/--acc/--mag sensor files, not both");
+    const FilterConfig fc = resolveFilter(o.filter);
+    const Selection sel = parseOutputColumns(o.output_columns, o.legacy_columns);
+    std::optional<Calibration> cal;
+    if (!o.calibration.empty()) cal = loadCalibrationFile(o.calibration);
+    std::mutex target_lock;
+    runOne(o, fc, sel, cal, "", o.out.path, false, target_lock);
+    return;
+  }
+  if (o.inputs.empty())
+    throw UsageError("orient run: no input (a file, '-', or --gyr/--acc/--mag sensor files)");
   bool any_folder = false;
   const std::vector<std::string> files = expandInputs(o.inputs, any_folder);
   if (files.size() > 1 || any_folder) {
@@ -789,15 +865,25 @@ void registerRun(CLI::App& app) {
   auto o = std::make_shared<RunOptions>();
   CLI::App* sub = app.add_subcommand("run", "Run a filter over IMU recordings; one output row per input row");
   sub->add_option(
-         "input", o->inputs,
-         "Input(s): a CSV file (header t,gx,gy,gz,ax,ay,az[,mx,my,mz]), '-' for CSV on stdin, a FIFO or "
-         "<(command) (live: each row is written and flushed as soon as its sample arrives; Ctrl-C ends the "
-         "run with the rows so far written and the summary printed), or a BROAD .hdf5 trial. Several files "
-         "or folders (their *.csv, *.h5, *.hdf5): each gets its own output, -o names the output folder "
-         "(default: next to the input), named <input stem>.est.csv (.jsonl, .h5 by --format), and one table "
-         "sums them up")
-      ->required();
+      "input", o->inputs,
+      "Input(s): a CSV file (header t,gx,gy,gz,ax,ay,az[,mx,my,mz]), '-' for CSV on stdin, a FIFO or "
+      "<(command) (live: each row is written and flushed as soon as its sample arrives; Ctrl-C ends the "
+      "run with the rows so far written and the summary printed), or a BROAD .hdf5 trial. Several files "
+      "or folders (their *.csv, *.h5, *.hdf5): each gets its own output, -o names the output folder "
+      "(default: next to the input), named <input stem>.est.csv (.jsonl, .h5 by --format), and one table "
+      "sums them up");
   addInputOptions(*sub, o->in);
+  const char* sensor_help =
+      "Separate sensor files instead of an input: --gyr G.csv --acc A.csv [--mag M.csv], each a CSV "
+      "with its own time column (t, or --columns t=NAME) and x,y,z (or the sensor's gx,gy,gz / "
+      "ax,ay,az / mx,my,mz), at its own rate; merged in time order, one output row per gyroscope "
+      "sample (docs/cli.md: an accelerometer or magnetometer reading is used at the next gyroscope "
+      "sample, no interpolation)";
+  sub->add_option("--gyr", o->sensor_files[0], sensor_help)->group("Input");
+  sub->add_option("--acc", o->sensor_files[1], "Accelerometer file of separate sensor files (see --gyr)")
+      ->group("Input");
+  sub->add_option("--mag", o->sensor_files[2], "Magnetometer file of separate sensor files (see --gyr)")
+      ->group("Input");
   addFilterOptions(*sub, o->filter);
   addOutputOptions(*sub, o->out);
   sub->add_option("--output-columns", o->output_columns,

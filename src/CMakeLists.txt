@@ -5,6 +5,7 @@ add_library(orient SHARED
   ekf21_avx2.cpp
   simulate.cpp
   io_csv.cpp
+  io_merge.cpp
   io_hdf5.cpp
   io_broad_isolated.cpp
   io_writer.cpp

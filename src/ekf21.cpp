@@ -1215,6 +1215,8 @@ void Ekf21<T>::updateBatch(const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<
   check(in.acc_body.size(), 3, "acc_body", false);
   check(in.mag_body.size(), 3, "mag_body", true);
   check(in.t.size(), 1, "t", true);
+  check(in.acc_present.size(), 1, "acc_present", true);
+  check(in.mag_present.size(), 1, "mag_present", true);
   check(out.quat.size(), 4, "quat", true);
   check(out.euler_deg.size(), 3, "euler_deg", true);
   check(out.rate_body.size(), 3, "rate_body", true);
@@ -1237,12 +1239,14 @@ void Ekf21<T>::updateBatch(const Ekf21BatchInput<T>& in, const Ekf21BatchOutput<
     const Vec3T g(in.gyr_body[3 * i], in.gyr_body[3 * i + 1], in.gyr_body[3 * i + 2]);
     const Vec3T a(in.acc_body[3 * i], in.acc_body[3 * i + 1], in.acc_body[3 * i + 2]);
     const T dt = in.t.empty() ? in.dt : (i == 0 ? T(0) : in.t[i] - in.t[i - 1]);
+    const bool acc_here = in.acc_present.empty() || in.acc_present[i] != 0;
     std::uint32_t f;
     if (has_mag) {
       const Vec3T m(in.mag_body[3 * i], in.mag_body[3 * i + 1], in.mag_body[3 * i + 2]);
-      f = update(g, a, m, dt);
+      const bool mag_here = in.mag_present.empty() || in.mag_present[i] != 0;
+      f = step(g, acc_here ? &a : nullptr, mag_here ? &m : nullptr, dt);
     } else {
-      f = update(g, a, dt);
+      f = step(g, acc_here ? &a : nullptr, nullptr, dt);
     }
     if (!out.quat.empty()) {
       const QuatT q = quaternion();

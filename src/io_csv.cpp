@@ -585,7 +585,14 @@ struct CsvImuReader::Impl {
       return "'" + opts.columns.names[c] + "' (" + std::string(kLogicalNames[c]) + ")";
     };
     std::string missing;
+    const auto group_mapped = [&](std::size_t c0) {
+      return field_of[c0] != std::string_view::npos || field_of[c0 + 1] != std::string_view::npos ||
+             field_of[c0 + 2] != std::string_view::npos;
+    };
+    const bool any_sensor = group_mapped(1) || group_mapped(4) || group_mapped(7);
     for (std::size_t c = (use_time ? 0 : 1); c < 7; ++c) {
+      // optional sensors: a sensor without any of its columns is absent, one with some of them is not
+      if (opts.sensor_columns_optional && c > 0 && any_sensor && !group_mapped(c < 4 ? 1 : 4)) continue;
       if (field_of[c] == std::string_view::npos) missing += (missing.empty() ? "" : ", ") + describe(c);
     }
     std::size_t nmag = 0;
@@ -611,6 +618,9 @@ struct CsvImuReader::Impl {
       throw DataError(name, line_no, 0, {}, msg);
     }
     has_mag = nmag == 3;
+    // the columns of an absent sensor (sensor_columns_optional) read as NaN on every row
+    for (std::size_t c = 1; c < kNumImuColumns; ++c)
+      if (field_of[c] == std::string_view::npos) vals[c] = std::numeric_limits<double>::quiet_NaN();
     target.assign(header.size(), -1);
     for (std::size_t c = 0; c < kNumImuColumns; ++c) {
       if (field_of[c] == std::string_view::npos) continue;
@@ -637,7 +647,7 @@ struct CsvImuReader::Impl {
   [[noreturn]] void notANumber(std::string_view line, std::size_t field, std::string_view text) {
     std::string msg;
     if (text.empty()) {
-      msg = "empty field, expected a number (write nan for a missing value)";
+      msg = "empty field, expected a time stamp";
     } else if (!validUtf8(line)) {
       msg = "binary data: expected a number, found " + quoteField(text);
     } else {
@@ -721,6 +731,13 @@ struct CsvImuReader::Impl {
         if (b - a >= 2 && *a == '"' && b[-1] == '"') {
           ++a;
           --b;
+        }
+        if (a == b && tgt > 0) {
+          // an empty sensor field: no reading (NaN); all three empty = that sensor absent in this row
+          vals[static_cast<std::size_t>(tgt)] = std::numeric_limits<double>::quiet_NaN();
+          if (!copies.empty()) raw[static_cast<std::size_t>(tgt)] = std::numeric_limits<double>::quiet_NaN();
+          p = q + 1;
+          continue;
         }
         const char* num = (a < b && *a == '+') ? a + 1 : a;
         double v = 0.0;

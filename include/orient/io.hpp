@@ -107,6 +107,10 @@ struct ORIENT_API CsvReadOptions {
   bool case_insensitive_fallback = true;
   /// Require the three magnetometer columns (otherwise they are optional: absent -> 6D data).
   bool require_mag = false;
+  /// The gyroscope and accelerometer columns are optional too (a file of one sensor): the time column
+  /// and the three columns of at least one sensor are required; a sensor without columns reads as
+  /// NaN (absent) on every row.
+  bool sensor_columns_optional = false;
   /// The input has no header line: the first line that is not blank or a comment is data, and the
   /// columns are named by their 1-based position "1", "2", ... (so `columns` maps by number).
   /// positionalColumnMap() gives the default positional order.
@@ -170,6 +174,8 @@ class ORIENT_API InputPlausibility {
 /// ignored. Magnetometer columns are optional unless require_mag (all three or none). Blank and
 /// comment lines are skipped everywhere; "\r\n" line endings are accepted; a UTF-8 BOM is skipped.
 /// Values are parsed with std::from_chars; "nan", "inf", "-inf" are accepted and passed through.
+/// An empty sensor field reads as NaN: a row whose three fields of one sensor are empty (or nan) has
+/// no sample of that sensor (a magnetometer on every 10th row); an empty time field is an error.
 /// Any problem throws DataError (exit 3) with display name, 1-based line and column (a malformed
 /// data line under BadLinePolicy::Skip is counted instead); I/O failures throw IoError (exit 4).
 class ORIENT_API CsvImuReader {
@@ -220,6 +226,26 @@ class ORIENT_API CsvImuReader {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// ---- separate sensor streams ------------------------------------------------------------------------
+
+/// One reading of one sensor: its time stamp [s] and its three values (SI, sensor frame).
+struct ORIENT_API SensorReading {
+  double t = 0.0;
+  Vec3<double> v = Vec3<double>::Zero();
+};
+
+/// Merge the readings of the three sensors, each with its own time stamps, into one time-ordered
+/// series of samples: one per distinct time stamp of any sensor; a sensor without a reading at that
+/// time is NaN in that sample (absent). has_mag is true when `mag` is not empty. Ekf21 uses the
+/// accelerometer and magnetometer readings of a sample without a gyroscope reading at the next
+/// sample that has one (sample-and-hold, no interpolation). Each stream must have finite, strictly
+/// increasing time stamps; otherwise DataError naming `names[k]` (the stream: gyroscope,
+/// accelerometer, magnetometer) and the 1-based reading. `names` may be empty.
+[[nodiscard]] ORIENT_API std::vector<ImuSample> mergeSensorStreams(std::span<const SensorReading> gyr,
+                                                                   std::span<const SensorReading> acc,
+                                                                   std::span<const SensorReading> mag,
+                                                                   std::span<const std::string> names = {});
 
 // ---- BROAD (HDF5) ---------------------------------------------------------------------------------------
 
