@@ -57,6 +57,7 @@ from ._orient import (  # noqa: F401  (re-exported API)
     skew,
     read_csv,
     read_broad,
+    merge_sensor_streams,
     errors,
     rmse,
     group_means,

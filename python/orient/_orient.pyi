@@ -66,14 +66,27 @@ class Ekf21:
     rate_hz: float
     def __init__(self, rate: float, **params: ParamValue) -> None: ...
     def update(
-        self, gyr: ArrayLike, acc: ArrayLike, mag: Optional[ArrayLike] = None, dt: Optional[float] = None
+        self,
+        gyr: Optional[ArrayLike],
+        acc: Optional[ArrayLike],
+        mag: Optional[ArrayLike] = None,
+        dt: Optional[float] = None,
     ) -> int:
-        """One sample (rad/s, m/s², µT; sensor frame); dt [s] defaults to 1/rate. Returns the flags."""
+        """One sample (rad/s, m/s², µT; sensor frame); dt [s] defaults to 1/rate. acc or mag None: no
+        sample of that sensor now (its correction skipped); gyr None: the others are held for the next
+        call with a gyroscope reading. Returns the flags."""
     def update_batch(
-        self, gyr: ArrayF, acc: ArrayF, mag: Optional[ArrayF] = None, t: Optional[ArrayF] = None
+        self,
+        gyr: ArrayF,
+        acc: ArrayF,
+        mag: Optional[ArrayF] = None,
+        t: Optional[ArrayF] = None,
+        acc_mask: Optional[ArrayLike] = None,
+        mag_mask: Optional[ArrayLike] = None,
     ) -> Dict[str, np.ndarray]:
-        """(N,3) float64 C-contiguous inputs; returns quat, euler_deg, rate, lin_acc, field, bias_gyr,
-        bias_acc, bias_mag (float64) and flags (uint32)."""
+        """(N,3) float64 C-contiguous inputs; acc_mask / mag_mask (N,) booleans, False = no sample of
+        that sensor in the row (NaN rows are absent too); returns quat, euler_deg, rate, lin_acc,
+        field, bias_gyr, bias_acc, bias_mag (float64) and flags (uint32)."""
     def set_initial_orientation(self, q: ArrayLike, sigma: float = 0.2) -> None: ...
     def reset(self) -> None: ...
     def get_state(self) -> Ekf21State: ...
@@ -218,6 +231,15 @@ def read_csv(
     require_mag: bool = False,
 ) -> Dict[str, ArrayF]: ...
 def read_broad(path: str) -> Dict[str, Any]: ...
+def merge_sensor_streams(
+    gyr_t: ArrayF,
+    gyr: ArrayF,
+    acc_t: ArrayF,
+    acc: ArrayF,
+    mag_t: Optional[ArrayF] = None,
+    mag: Optional[ArrayF] = None,
+) -> Dict[str, ArrayF]:
+    """Rows for Ekf21.update_batch: one per distinct time stamp, NaN where a sensor has no reading."""
 def errors(q_est: ArrayLike, q_ref: ArrayLike) -> Dict[str, ArrayF]: ...
 def rmse(errors: Mapping[str, ArrayLike], mask: Optional[ArrayLike] = None) -> Dict[str, float]: ...
 def group_means(trials_json: str, per_trial: Mapping[str, Mapping[str, float]]) -> Dict[str, Dict[str, float]]: ...

@@ -352,14 +352,36 @@ Vec3d magOrNan(const PyEkf21& self, const Vec3d& v) {
   return (self.f.flags() & orient::kFlagNoMag) ? Vec3d::Constant(kNaN) : v;
 }
 
-py::dict ekfBatch(PyEkf21& self, py::handle gyr, py::handle acc, py::handle mag, py::handle t) {
+using MaskArr = py::array_t<std::uint8_t, py::array::c_style>;
+
+/// An optional per-row presence mask: None, or N booleans or integers (converted; non-zero = present).
+std::optional<MaskArr> maskOptional(py::handle obj, const char* name, py::ssize_t n) {
+  if (obj.is_none()) return std::nullopt;
+  py::array a = py::array::ensure(obj);
+  if (!a) throw py::type_error(std::string(name) + " must be None or an array of N booleans");
+  const char kind = a.dtype().kind();
+  if (kind != 'b' && kind != 'i' && kind != 'u')
+    throw py::type_error(std::string(name) + " must be booleans (or integers), got dtype " +
+                         py::str(a.dtype()).cast<std::string>());
+  if (a.ndim() != 1 || a.shape(0) != n)
+    throw py::value_error(std::string(name) + " must have shape (" + std::to_string(n) + ",), got " +
+                          shapeString(a));
+  py::module_ np = py::module_::import("numpy");
+  return py::cast<MaskArr>(np.attr("ascontiguousarray")(a.attr("astype")("bool"), "dtype"_a = "uint8"));
+}
+
+py::dict ekfBatch(PyEkf21& self, py::handle gyr, py::handle acc, py::handle mag, py::handle t,
+                  py::handle acc_mask, py::handle mag_mask) {
   const BatchIn b = batchIn(gyr, acc, mag, t);
+  const std::optional<MaskArr> am = maskOptional(acc_mask, "acc_mask", b.n);
+  const std::optional<MaskArr> mm = maskOptional(mag_mask, "mag_mask", b.n);
+  if (mm && !b.mag) throw py::value_error("mag_mask needs mag");
   const py::ssize_t n = b.n;
   auto quat = newRows(n, 4), euler = newRows(n, 3), rate = newRows(n, 3), lin = newRows(n, 3),
        field = newRows(n, 3), bg = newRows(n, 3), ba = newRows(n, 3), bm = newRows(n, 3);
   py::array_t<std::uint32_t> flags(n);
-  orient::Ekf21BatchInput<double> in{spanOf(b.gyr), spanOf(b.acc), spanOf(b.mag), spanOf(b.t),
-                                     1.0 / self.rate};
+  orient::Ekf21BatchInput<double> in{spanOf(b.gyr),   spanOf(b.acc), spanOf(b.mag), spanOf(b.t),
+                                     1.0 / self.rate, spanOf(am),    spanOf(mm)};
   // Euler angles are derived below from the output quaternions exactly as `orient run` writes them
   // (rad2deg(quatToEuler(q)) with q = quaternion() as stored), so both agree to the bit.
   orient::Ekf21BatchOutput<double> out{spanOut(quat),
@@ -1120,18 +1142,26 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
   ekf.def(
       "update",
       [](PyEkf21& self, py::handle gyr, py::handle acc, py::handle mag, py::object dt) {
-        const Vec3d g = vec3(gyr, "gyr"), a = vec3(acc, "acc");
+        const Vec3d g = gyr.is_none() ? Vec3d::Constant(kNaN) : vec3(gyr, "gyr");
+        const std::optional<Vec3d> a = acc.is_none() ? std::nullopt : std::optional<Vec3d>(vec3(acc, "acc"));
+        const std::optional<Vec3d> m = mag.is_none() ? std::nullopt : std::optional<Vec3d>(vec3(mag, "mag"));
         const double h = sampleDt(self.rate, dt);
         std::lock_guard<std::mutex> lock(self.mu);
-        if (mag.is_none()) return self.f.update(g, a, h);
-        return self.f.update(g, a, vec3(mag, "mag"), h);
+        return self.f.update(g, a ? &*a : nullptr, m ? &*m : nullptr, h);
       },
       "gyr"_a, "acc"_a, "mag"_a = py::none(), "dt"_a = py::none(),
-      "One sample: gyr [rad/s], acc [m/s²], mag [µT] or None (6D), sensor frame; dt [s] defaults to 1/rate. "
-      "Returns the sample's flags (FLAG_* bit mask).");
+      "One sample: gyr [rad/s], acc [m/s²], mag [µT], sensor frame; dt [s] (since the previous gyroscope "
+      "sample) defaults to 1/rate. acc or mag None (or NaN): no sample of that sensor now, its correction "
+      "is skipped (a slower sensor; mag None on every call = 6D). gyr None (or NaN): a sample of the other "
+      "sensors only, used at the next call with a gyroscope reading (dt is carried). Returns the sample's "
+      "flags (FLAG_* bit mask).");
   ekf.def(
       "update_batch", &ekfBatch, "gyr"_a, "acc"_a, "mag"_a = py::none(), "t"_a = py::none(),
+      "acc_mask"_a = py::none(), "mag_mask"_a = py::none(),
       (std::string(kBatchDoc) +
+       "acc_mask, mag_mask: None or (N,) booleans, False where the row has no sample of that sensor (its "
+       "correction is skipped; NaN rows are absent too). A row whose gyr is NaN holds its acc/mag for the "
+       "next row with a gyroscope reading (merge_sensor_streams() builds such rows).\n" +
        "\nReturns {'quat': (N,4) [w x y z], 'euler_deg': (N,3) roll/pitch/yaw [deg], 'rate': (N,3) unbiased "
        "angular rate [rad/s], 'lin_acc': (N,3) [m/s²] gravity removed, 'field': (N,3) [µT], 'bias_gyr' "
        "[rad/s], 'bias_acc' [m/s²], 'bias_mag' [µT] (N,3) sensor frame ('field' and 'bias_mag' NaN on "
@@ -1285,6 +1315,48 @@ gyr_unit 'rad/s'|'deg/s'; acc_unit 'm/s2'|'g'; mag_unit 'uT'|'nT'|'gauss'|'mG'; 
 rate: Hz, when the file has no time column (t_i = i / rate); delimiter: detected unless given.
 Returns {'t': (N,) [s], 'gyr': (N,3) [rad/s], 'acc': (N,3) [m/s²], 'mag': (N,3) [µT] (only when present)},
 sensor frame. Raises orient.DataError (with file/line/column) or orient.IoError.)doc");
+  m.def(
+      "merge_sensor_streams",
+      [](py::handle gyr_t, py::handle gyr, py::handle acc_t, py::handle acc, py::handle mag_t,
+         py::handle mag) {
+        const auto readings = [](py::handle t, py::handle v, const char* tn, const char* vn) {
+          const ArrC ta = strictArray(t, tn, 0, -1);
+          const ArrC va = strictArray(v, vn, 3, ta.shape(0));
+          std::vector<orient::SensorReading> r(static_cast<std::size_t>(ta.shape(0)));
+          for (std::size_t i = 0; i < r.size(); ++i)
+            r[i] = {ta.data()[i], Vec3d(va.data()[3 * i], va.data()[3 * i + 1], va.data()[3 * i + 2])};
+          return r;
+        };
+        const auto g = readings(gyr_t, gyr, "gyr_t", "gyr");
+        const auto a = readings(acc_t, acc, "acc_t", "acc");
+        if (mag_t.is_none() != mag.is_none()) throw py::value_error("mag_t and mag: give both or neither");
+        const auto m =
+            mag.is_none() ? std::vector<orient::SensorReading>{} : readings(mag_t, mag, "mag_t", "mag");
+        const std::vector<orient::ImuSample> merged = orient::mergeSensorStreams(g, a, m);
+        const std::size_t n = merged.size();
+        std::vector<double> t(n), gv(3 * n), av(3 * n), mv(3 * n, 0.0);
+        for (std::size_t i = 0; i < n; ++i) {
+          t[i] = merged[i].t;
+          vOut(merged[i].gyr_body, &gv[3 * i]);
+          vOut(merged[i].acc_body, &av[3 * i]);
+          vOut(merged[i].mag_body, &mv[3 * i]);
+        }
+        const auto sn = static_cast<py::ssize_t>(n);
+        py::dict d("t"_a = adopt(std::move(t), {sn}), "gyr"_a = adopt(std::move(gv), {sn, 3}),
+                   "acc"_a = adopt(std::move(av), {sn, 3}));
+        if (!m.empty()) d["mag"] = adopt(std::move(mv), {sn, 3});
+        return d;
+      },
+      "gyr_t"_a, "gyr"_a, "acc_t"_a, "acc"_a, "mag_t"_a = py::none(), "mag"_a = py::none(),
+      R"doc(Merge sensors sampled at their own times into rows for Ekf21.update_batch.
+
+gyr_t, acc_t, mag_t: (N_k,) float64 increasing time stamps [s] of each sensor; gyr, acc, mag: (N_k, 3)
+float64 readings (rad/s, m/s², µT). Returns {'t': (M,), 'gyr', 'acc'[, 'mag']: (M, 3)}: one row per
+distinct time stamp of any sensor, NaN where that sensor has no reading then. Ekf21.update_batch(gyr,
+acc, mag, t) uses the accelerometer / magnetometer readings of a row without a gyroscope reading at
+the next row with one (sample-and-hold, no interpolation); select the rows with a gyroscope reading
+(numpy.isfinite(gyr).all(axis=1)) for one estimate per gyroscope sample. Raises orient.DataError for
+a non-finite or non-increasing time stamp.)doc");
   m.def("read_broad", &readBroadPy, "path"_a,
         R"doc(Read a BROAD trial (HDF5; Laidig et al. 2021).
 
