@@ -720,8 +720,8 @@ bool Ekf21<T>::admit(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt,
   s_.mag_dt += in->dt;
   in->elapsed_acc = s_.acc_dt;
   in->elapsed_mag = s_.mag_dt;
-  in->dt_acc = sensorInterval(s_.acc_dt, &s_.acc_period, in->acc_present);
-  in->dt_mag = sensorInterval(s_.mag_dt, &s_.mag_period, in->mag_present);
+  in->dt_acc = sensorInterval(s_.acc_dt, &s_.acc_period, in->acc_present, &s_.acc_seen);
+  in->dt_mag = sensorInterval(s_.mag_dt, &s_.mag_period, in->mag_present, &s_.mag_seen);
   if (in->acc_present) s_.acc_dt = T(0);
   if (in->mag_present) s_.mag_dt = T(0);
   return true;
@@ -730,8 +730,14 @@ bool Ekf21<T>::admit(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt,
 // The interval a present sample of a sensor stands for: the time since its previous one, or its
 // running-mean period when that time is a gap (gap_periods of the period). Updates the mean.
 template <typename T>
-T Ekf21<T>::sensorInterval(T elapsed, T* period, bool present) const {
-  if (!present || !(elapsed > T(0))) return elapsed;
+T Ekf21<T>::sensorInterval(T elapsed, T* period, bool present, bool* seen) const {
+  if (!present) return elapsed;
+  // The first sample of a sensor has no previous one: the time since the start is no period (a
+  // magnetometer first seen on the second row would otherwise start its mean at the gyroscope's
+  // period, and every later interval would look like a gap).
+  const bool first = !*seen;
+  *seen = true;
+  if (first || !(elapsed > T(0))) return elapsed;
   if (*period > T(0) && elapsed > T(p_.gap_periods) * *period) return *period;
   *period = *period > T(0) ? *period + T(kDtMeanGain) * (elapsed - *period) : elapsed;
   return elapsed;

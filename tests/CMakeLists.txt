@@ -76,4 +76,10 @@ if(TARGET orient_cli)
   add_dependencies(test_cli_newuser orient_cli)
 endif()
 orient_add_test(test_paper21 test_paper21.cpp)
+# Sensors at their own rates (library; with the CLI built, the CLI cases too).
+orient_add_test(test_multirate test_multirate.cpp)
+if(TARGET orient_cli)
+  target_compile_definitions(test_multirate PRIVATE ORIENT_CLI_PATH="$<TARGET_FILE:orient_cli>")
+  add_dependencies(test_multirate orient_cli)
+endif()
 # [tests: add new test executables above this line]

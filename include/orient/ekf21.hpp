@@ -184,11 +184,12 @@ struct ORIENT_API Ekf21State {
   Vec3<T> field_body = Vec3<T>::Zero();    ///< m, eq. (25)
   T nis_acc = T(0), nis_mag = T(0);        ///< normalised innovation squared of the last updates
   // --- timing ---
-  Vec3<T> last_gyr = Vec3<T>::Zero();      ///< the last admitted gyroscope sample (gap integration)
-  T last_dt = T(0);                        ///< s, dt of the last admitted sample
-  T pending_dt = T(0);                     ///< s of rejected samples, added to the next admitted one
-  T acc_dt = T(0), mag_dt = T(0);          ///< s since the last present accelerometer / magnetometer sample
-  T acc_period = T(0), mag_period = T(0);  ///< s, running-mean periods of the two sensors (0: none yet)
+  Vec3<T> last_gyr = Vec3<T>::Zero();       ///< the last admitted gyroscope sample (gap integration)
+  T last_dt = T(0);                         ///< s, dt of the last admitted sample
+  T pending_dt = T(0);                      ///< s of rejected samples, added to the next admitted one
+  T acc_dt = T(0), mag_dt = T(0);           ///< s since the last present accelerometer / magnetometer sample
+  T acc_period = T(0), mag_period = T(0);   ///< s, running-mean periods of the two sensors (0: none yet)
+  bool acc_seen = false, mag_seen = false;  ///< a sample of the sensor has been present
   /// Accelerometer / magnetometer readings of samples rejected whole (no usable gyroscope reading),
   /// summed with their counts: the next admitted sample uses their mean together with its own.
   Vec3<T> held_acc = Vec3<T>::Zero(), held_mag = Vec3<T>::Zero();
@@ -399,7 +400,7 @@ class ORIENT_API Ekf21 {
   std::uint32_t step(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt);
   bool admit(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt, SampleIn* in, std::uint32_t* flags);
   void handleGap(SampleIn* in, std::uint32_t* flags);
-  T sensorInterval(T elapsed, T* period, bool present) const;
+  T sensorInterval(T elapsed, T* period, bool present, bool* seen) const;
   bool initialiseFirst(const SampleIn& in, std::uint32_t* flags);
   void lowpassStillTests(const SampleIn& in, T k);
   void correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& dtc, std::uint32_t* flags);
