@@ -427,9 +427,10 @@ TEST(IoCsvErrors, NotANumberQuotedAndTruncated) {
   EXPECT_NE(l.message().find("\"" + std::string(40, 'z') + "...\""), std::string::npos) << l.what();
   EXPECT_LT(l.message().size(), 120u);
 
-  // trailing garbage after a number, an empty field and a decimal comma are all rejected
+  // trailing garbage after a number, an empty time field and a decimal comma are all rejected
   EXPECT_EQ(dataErrorOf("t,gx,gy,gz,ax,ay,az\n0,1.5x,2,3,4,5,6\n").column(), 2u);
-  const DataError empty = dataErrorOf("t,gx,gy,gz,ax,ay,az\n0,,2,3,4,5,6\n");
+  const DataError empty = dataErrorOf("t,gx,gy,gz,ax,ay,az\n,1,2,3,4,5,6\n");
+  EXPECT_EQ(empty.column(), 1u);
   EXPECT_NE(empty.message().find("empty field"), std::string::npos) << empty.what();
   EXPECT_EQ(dataErrorOf("t;gx;gy;gz;ax;ay;az\n0;1,5;2;3;4;5;6\n").column(), 2u);
 }
@@ -787,3 +788,40 @@ TEST(IoBroad, MissingDatasetAndWrongShape) {
   }
   fs::remove_all(d);
 }
+
+namespace orient {
+namespace {
+
+// An empty sensor field reads as NaN: three empty fields of one sensor = no sample of it in that row.
+TEST(IoCsv, EmptySensorFieldsAreAbsentReadings) {
+  std::istringstream in("t,gx,gy,gz,ax,ay,az,mx,my,mz\n0,1,2,3,4,5,6,,,\n0.01,1,2,3,,,,7,8,9\n");
+  CsvImuReader r(in, "mem.csv");
+  ImuSample s;
+  ASSERT_TRUE(r.next(s));
+  EXPECT_TRUE(s.has_mag);
+  EXPECT_TRUE(s.mag_body.array().isNaN().all());
+  EXPECT_EQ(s.acc_body, Vec3<double>(4, 5, 6));
+  ASSERT_TRUE(r.next(s));
+  EXPECT_TRUE(s.acc_body.array().isNaN().all());
+  EXPECT_EQ(s.mag_body, Vec3<double>(7, 8, 9));
+}
+
+// A file of one sensor (sensor_columns_optional): the time column and that sensor's three columns.
+TEST(IoCsv, OneSensorFile) {
+  CsvReadOptions o;
+  o.sensor_columns_optional = true;
+  o.columns = parseColumnMap("gyr_x=x,gyr_y=y,gyr_z=z");
+  std::istringstream in("t,x,y,z\n0.5,1,2,3\n");
+  CsvImuReader r(in, "G.csv", o);
+  ImuSample s;
+  ASSERT_TRUE(r.next(s));
+  EXPECT_EQ(s.t, 0.5);
+  EXPECT_EQ(s.gyr_body, Vec3<double>(1, 2, 3));
+  EXPECT_TRUE(s.acc_body.array().isNaN().all());
+  EXPECT_FALSE(r.hasMag());
+  std::istringstream none("t,a,b,c\n0,1,2,3\n");
+  EXPECT_THROW(CsvImuReader(none, "X.csv", o), DataError);
+}
+
+}  // namespace
+}  // namespace orient
