@@ -899,6 +899,151 @@ class MergedSensorSource final : public SampleSource {
   bool has_mag_ = false;
 };
 
+/// Long-format CSV: a header with the time column (t, or --columns t=NAME), `sensor` and x,y,z, one
+/// reading per line, `sensor` naming the sensor (gyr, gyro, gyroscope; acc, accel, accelerometer;
+/// mag, magnetometer; case-insensitive). Read whole, split by sensor and merged like separate files.
+class LongFormatSource final : public SampleSource {
+ public:
+  LongFormatSource(const std::string& path, const CsvReadOptions& opts) {
+    name_ = path;
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw IoError(path, "cannot open for reading");
+    std::error_code ec;
+    size_ = fs::file_size(path, ec);
+    std::array<std::vector<SensorReading>, 3> streams;
+    std::string line;
+    std::size_t line_no = 0;
+    std::vector<std::string> header;
+    std::size_t col_t = 0, col_s = 0, col_x = 0;
+    char delim = ',';
+    const double tf = toSiFactor(opts.time_unit);
+    const std::array<double, 3> vf{toSiFactor(opts.gyr_unit), toSiFactor(opts.acc_unit),
+                                   toSiFactor(opts.mag_unit)};
+    while (std::getline(in, line)) {
+      ++line_no;
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      const std::string_view tl = trim(line);
+      if (tl.empty() || tl.front() == '#') continue;
+      if (header.empty()) {
+        delim = opts.delimiter != '\0' ? opts.delimiter : longDelimiter(tl);
+        header = split(tl, delim);
+        col_t = find(header, opts.columns.names[0], path, line_no);
+        col_s = find(header, "sensor", path, line_no);
+        col_x = find(header, "x", path, line_no);
+        for (const char* a : {"y", "z"}) (void)find(header, a, path, line_no);
+        continue;
+      }
+      const std::vector<std::string> f = split(tl, delim);
+      if (f.size() != header.size())
+        throw DataError(
+            path, line_no, 0, {},
+            fmt::format("expected {} fields (as in the header), found {}", header.size(), f.size()));
+      const int k = sensorIndex(lower(f[col_s]));
+      if (k < 0)
+        throw DataError(path, line_no, col_s + 1, header[col_s],
+                        fmt::format("unknown sensor '{}' (gyr, acc or mag)", f[col_s]));
+      SensorReading r;
+      r.t = number(f[col_t], path, line_no, col_t, header) * tf;
+      const std::array<std::size_t, 3> cols{col_x, find(header, "y", path, line_no),
+                                            find(header, "z", path, line_no)};
+      for (std::size_t a = 0; a < 3; ++a)
+        r.v(static_cast<Eigen::Index>(a)) =
+            number(f[cols[a]], path, line_no, cols[a], header) * vf[static_cast<std::size_t>(k)];
+      streams[static_cast<std::size_t>(k)].push_back(r);
+    }
+    if (header.empty()) throw DataError(path, "empty file: no header");
+    if (streams[0].empty() || streams[1].empty())
+      throw DataError(path,
+                      "a long-format file needs gyroscope and accelerometer readings (sensor gyr and acc)");
+    has_mag_ = !streams[2].empty();
+    const std::vector<std::string> names{path + " (gyr)", path + " (acc)", path + " (mag)"};
+    samples_ = mergeSensorStreams(streams[0], streams[1], streams[2], names);
+  }
+  bool nextRaw(ImuSample& s) override {
+    if (i_ >= samples_.size()) return false;
+    s = samples_[i_++];
+    return true;
+  }
+  std::size_t location() const override { return i_; }
+  const char* locationKind() const override { return "merged sample"; }
+  bool hasMag() const override { return has_mag_ && !no_mag_; }
+  double progress() const override {
+    return samples_.empty() ? 1.0 : static_cast<double>(i_) / static_cast<double>(samples_.size());
+  }
+  std::uint64_t sizeBytes() const override { return size_; }
+  bool merged() const override { return true; }
+
+  /// True when the header line of `path` names a `sensor` column and x, y, z (long format).
+  static bool detect(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::string line;
+    for (int n = 0; n < 100 && std::getline(in, line); ++n) {
+      const std::string_view tl = trim(line);
+      if (tl.empty() || tl.front() == '#') continue;
+      const auto h = split(tl, longDelimiter(tl));
+      const auto has = [&](const char* name) {
+        return std::any_of(h.begin(), h.end(), [&](const std::string& x) { return lower(x) == name; });
+      };
+      return has("sensor") && has("x") && has("y") && has("z");
+    }
+    return false;
+  }
+
+ private:
+  static char longDelimiter(std::string_view l) {
+    const auto nc = std::count(l.begin(), l.end(), ',');
+    const auto ns = std::count(l.begin(), l.end(), ';');
+    const auto nt = std::count(l.begin(), l.end(), '\t');
+    if (ns > nc && ns >= nt) return ';';
+    if (nt > nc && nt > ns) return '\t';
+    return ',';
+  }
+  static std::vector<std::string> split(std::string_view l, char d) {
+    std::vector<std::string> out;
+    std::size_t a = 0;
+    for (;;) {
+      std::size_t b = l.find(d, a);
+      if (b == std::string_view::npos) b = l.size();
+      std::string_view f = trim(l.substr(a, b - a));
+      if (f.size() >= 2 && f.front() == '"' && f.back() == '"') f = f.substr(1, f.size() - 2);
+      out.emplace_back(f);
+      if (b == l.size()) break;
+      a = b + 1;
+    }
+    return out;
+  }
+  static std::size_t find(const std::vector<std::string>& h, const std::string& name, const std::string& path,
+                          std::size_t line) {
+    for (std::size_t i = 0; i < h.size(); ++i)
+      if (h[i] == name) return i;
+    for (std::size_t i = 0; i < h.size(); ++i)
+      if (lower(h[i]) == lower(name)) return i;
+    throw DataError(path, line, 0, {},
+                    fmt::format("long-format header (t,sensor,x,y,z) has no column '{}'", name));
+  }
+  static int sensorIndex(const std::string& s) {
+    if (s == "gyr" || s == "gyro" || s == "gyroscope" || s == "g") return 0;
+    if (s == "acc" || s == "accel" || s == "accelerometer" || s == "a") return 1;
+    if (s == "mag" || s == "magnetometer" || s == "magn" || s == "m") return 2;
+    return -1;
+  }
+  static double number(const std::string& f, const std::string& path, std::size_t line, std::size_t col,
+                       const std::vector<std::string>& h) {
+    double v = 0;
+    const char* b = f.data();
+    if (!f.empty() && f.front() == '+') ++b;
+    const auto r = std::from_chars(b, f.data() + f.size(), v);
+    if (f.empty() || r.ec != std::errc() || r.ptr != f.data() + f.size())
+      throw DataError(path, line, col + 1, h[col], fmt::format("expected a number, found '{}'", f));
+    return v;
+  }
+
+  std::vector<ImuSample> samples_;
+  std::size_t i_ = 0;
+  std::uint64_t size_ = 0;
+  bool has_mag_ = false;
+};
+
 bool hasHdf5Signature(const std::string& path) {
   static constexpr char kSig[8] = {'\x89', 'H', 'D', 'F', '\r', '\n', '\x1a', '\n'};
   std::ifstream f(path, std::ios::binary);
@@ -936,6 +1081,8 @@ std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOpt
       if (o.rate_hz > 0 || !o.columns.empty())
         warn("--rate / --columns / unit options do not apply to HDF5 input (BROAD layout, SI units)");
       src = std::make_unique<Hdf5Source>(path);
+    } else if (LongFormatSource::detect(path)) {
+      src = std::make_unique<LongFormatSource>(path, csv);
     } else {
       auto s = std::make_unique<CsvFileSource>(path, csv);
       for (auto& w : s->headerWarnings()) header_findings.push_back(std::move(w));

@@ -301,7 +301,8 @@ TEST(MultiRateCli, MagnetometerOnEveryTenthRowGivesTheTurn) {
 }
 
 // Separate sensor files, each with its own time column and rate, merged: one row per gyroscope
-// sample, the same estimate as the single file with empty fields at those rows.
+// sample, the same estimate as the single file with empty fields at those rows; likewise one
+// long-format file.
 TEST(MultiRateCli, SeparateSensorFilesEqualTheSingleFile) {
   SimConfig c = simScenario("slow");
   c.duration = 20;
@@ -338,6 +339,22 @@ TEST(MultiRateCli, SeparateSensorFilesEqualTheSingleFile) {
       test::runProgram(ORIENT_CLI_PATH, "run '" + O + "' -o '" + dir.file("o.csv") + "'", dir.path());
   ASSERT_EQ(r1.code, 0) << r1.err;
   EXPECT_EQ(test::readFile(dir.file("m.csv")), test::readFile(dir.file("o.csv")));
+  // the same readings in one long-format file (t,sensor,x,y,z), in time order
+  std::string lf = "t,sensor,x,y,z\n";
+  for (std::size_t i = 0; i < sim.imu.size(); ++i) {
+    const SimSample& s = sim.imu[i];
+    lf.append(num(s.t)).append(",gyr,").append(xyz(s.gyr_body)).append("\n");
+    if (i % 2 == 1) lf.append(num(s.t)).append(",acc,").append(xyz(s.acc_body)).append("\n");
+    if (i % 10 == 3) lf.append(num(s.t)).append(",mag,").append(xyz(s.mag_body)).append("\n");
+  }
+  const std::string L = dir.write("long.csv", lf).string();
+  r = test::runProgram(ORIENT_CLI_PATH, "run '" + L + "' -o '" + dir.file("l.csv") + "'", dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(test::readFile(dir.file("l.csv")), test::readFile(dir.file("o.csv")));
+  const std::string bad = dir.write("bad.csv", "t,sensor,x,y,z\n0,gyr,0,0,0\n0,baro,1,2,3\n").string();
+  r = test::runProgram(ORIENT_CLI_PATH, "run '" + bad + "'", dir.path());
+  EXPECT_EQ(r.code, 3) << r.err;
+  EXPECT_NE(r.err.find("bad.csv:3: column 2 (sensor): unknown sensor 'baro'"), std::string::npos) << r.err;
   // an input file and sensor files together is a usage error
   r = test::runProgram(ORIENT_CLI_PATH, "run '" + O + "' --gyr '" + G + "' --acc '" + A + "'", dir.path());
   EXPECT_EQ(r.code, 2) << r.err;
