@@ -368,6 +368,9 @@ void Estimator::fillRow(std::span<double, kNumEstimateColumns> row, std::uint32_
 std::string Estimator::finalStateSummary() const {
   std::array<double, kNumEstimateColumns> r{};
   fillRow(r, 0);
+  // a slower magnetometer: the last row may have had no reading, the bias estimate is still there
+  if (ekf_ && std::isnan(r[23]) && ekf_->getState().mag_seen)
+    for (int i = 0; i < 3; ++i) r[static_cast<std::size_t>(23 + i)] = ekf_->magBias()(i);
   const char* frame = cfg_.frame == Frame::NED ? "NED" : "ENU";
   std::string s = fmt::format(
       "  final orientation (sensor-to-{}): q = [{:.4f} {:.4f} {:.4f} {:.4f}] (w x y z); roll {:.2f}°, pitch "

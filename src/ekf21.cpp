@@ -676,13 +676,14 @@ bool Ekf21<T>::admit(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt,
   const bool dt_ok = std::isfinite(dt) && (dt > T(0) || !s_.initialised);
   if (!allFinite(gyr) || !dt_ok) {
     if (s_.initialised && std::isfinite(dt) && dt > T(0)) s_.pending_dt += dt;
-    // A row of the other sensors only (no gyroscope reading): their readings wait for the next
-    // admitted sample, where they are used together with its own.
-    if (acc_ok && std::isfinite(dt)) {
+    // A row of the other sensors only (no gyroscope reading, a valid dt): their readings wait for
+    // the next admitted sample, where they are used together with its own. A sample rejected for
+    // its dt (a repeated or reversed time stamp) holds nothing.
+    if (acc_ok && dt_ok) {
       s_.held_acc += *acc;
       s_.held_acc_n += 1;
     }
-    if (mag_ok && std::isfinite(dt)) {
+    if (mag_ok && dt_ok) {
       s_.held_mag += *mag;
       s_.held_mag_n += 1;
     }

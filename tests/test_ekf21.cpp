@@ -336,6 +336,8 @@ TEST(Ekf21Api, RejectsNonFiniteAndBadDt) {
   for (int i = 0; i < 200; ++i) f.update(Vec3d::Zero(), acc, mag, i ? 0.01 : 0.0);
   const double nan = std::numeric_limits<double>::quiet_NaN();
   EXPECT_TRUE(f.update(Vec3d(nan, 0, 0), acc, mag, 0.01) & kFlagRejected);
+  // the rejected sample's acc and mag readings are used by the next one (held)
+  EXPECT_FALSE(f.update(Vec3d::Zero(), nullptr, nullptr, 0.01) & (kFlagNoMag | kFlagAccSkipped));
   // a non-finite magnetometer only skips the magnetometer correction
   const auto fm = f.update(Vec3d::Zero(), acc, Vec3d(0, std::numeric_limits<double>::infinity(), 0), 0.01);
   EXPECT_FALSE(fm & kFlagRejected);
