@@ -212,9 +212,13 @@ TEST(MultiRate, RowsWithoutGyroscopeAreHeldForTheNext) {
   for (std::size_t i = 0; i < sim.imu.size(); ++i) {
     const SimSample& s = sim.imu[i];
     const double dt = i == 0 ? 0.0 : s.t - sim.imu[i - 1].t;
-    // the magnetometer's reading in a row of its own just before the gyroscope's
-    if (i % 10 == 0) held.update(nan3, nullptr, &s.mag_body, 0.0);
-    held.update(s.gyr_body, &s.acc_body, nullptr, dt);
+    // the magnetometer's reading in a row of its own half-way to the gyroscope's (its dt is carried)
+    if (i % 10 == 0) {
+      held.update(nan3, nullptr, &s.mag_body, dt / 2);
+      held.update(s.gyr_body, &s.acc_body, nullptr, dt / 2);
+    } else {
+      held.update(s.gyr_body, &s.acc_body, nullptr, dt);
+    }
     direct.update(s.gyr_body, &s.acc_body, i % 10 == 0 ? &s.mag_body : nullptr, dt);
   }
   EXPECT_LT(held.quaternion().angularDistance(direct.quaternion()), 1e-12);
