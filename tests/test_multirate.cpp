@@ -63,7 +63,7 @@ Rmse rmseBetween(const SimResult& sim, const ErrorSeries& e, double from, double
 // The magnetometer at a tenth and the accelerometer at half of the gyroscope's rate, their samples
 // on rows that are not the first: within 0.2° total RMSE of the lock-step run (after the first
 // second, before which the heading has no magnetometer sample yet).
-TEST(MultiRate, SlowerAccAndMagWithinATenthOfADegreeOfLockStep) {
+TEST(MultiRate, SlowerAccAndMagWithinTwoTenthsOfADegreeOfLockStep) {
   for (const char* scenario : {"slow", "brisk"}) {
     SimConfig c = simScenario(scenario);
     c.duration = 60;
