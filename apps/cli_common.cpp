@@ -292,25 +292,27 @@ std::uint32_t Estimator::update(const ImuSample& s, double dt) {
     flags = s.has_mag ? paper21_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
                       : paper21_->update(s.gyr_body, s.acc_body, dt);
   } else {
-    const bool finite =
-        s.gyr_body.allFinite() && s.acc_body.allFinite() && (!s.has_mag || s.mag_body.allFinite());
+    // the baselines have no multi-rate input: a row without a magnetometer reading is a 6D update,
+    // one without a gyroscope or accelerometer reading is skipped
+    const bool finite = s.gyr_body.allFinite() && s.acc_body.allFinite();
+    const bool mag = s.has_mag && s.mag_body.allFinite();
     if (!finite) {
       flags = kFlagRejected;
     } else if (madgwick_) {
-      if (s.has_mag) {
+      if (mag) {
         madgwick_->update(s.gyr_body, s.acc_body, s.mag_body, dt);
       } else {
         madgwick_->update(s.gyr_body, s.acc_body, dt);
       }
     } else {
-      if (s.has_mag) {
+      if (mag) {
         mahony_->update(s.gyr_body, s.acc_body, s.mag_body, dt);
       } else {
         mahony_->update(s.gyr_body, s.acc_body, dt);
       }
     }
     if (finite) last_gyr_ = s.gyr_body;
-    if (!s.has_mag) flags |= kFlagNoMag;
+    if (!mag) flags |= kFlagNoMag;
   }
   last_flags_ = flags;
   return flags;
@@ -381,6 +383,9 @@ void Estimator::fillRow(std::span<double, kNumEstimateColumns> row, std::uint32_
 std::string Estimator::finalStateSummary() const {
   std::array<double, kNumEstimateColumns> r{};
   fillRow(r, 0);
+  // a slower magnetometer: the last row may have had no reading, the bias estimate is still there
+  if (ekf_ && std::isnan(r[23]) && ekf_->getState().mag_seen)
+    for (int i = 0; i < 3; ++i) r[static_cast<std::size_t>(23 + i)] = ekf_->magBias()(i);
   const char* frame = cfg_.frame == Frame::NED ? "NED" : "ENU";
   std::string s = fmt::format(
       "  final orientation (sensor-to-{}): q = [{:.4f} {:.4f} {:.4f} {:.4f}] (w x y z); roll {:.2f}°, pitch "
@@ -832,6 +837,231 @@ bool hdf5Extension(const std::string& path) {
 
 }  // namespace
 
+/// Separate per-sensor CSV files (orient run --gyr G.csv --acc A.csv [--mag M.csv]): each read whole
+/// (its own time column, its own rate), merged by mergeSensorStreams() into one sample per distinct
+/// time stamp; a sensor without a reading at that time is NaN (absent) in it.
+class MergedSensorSource final : public SampleSource {
+ public:
+  MergedSensorSource(const std::array<std::string, 3>& paths, const CsvReadOptions& base) {
+    static constexpr std::array<const char*, 3> kWhat{"gyroscope", "accelerometer", "magnetometer"};
+    std::array<std::vector<SensorReading>, 3> streams;
+    std::vector<std::string> names;
+    for (std::size_t k = 0; k < 3; ++k) {
+      names.push_back(paths[k]);
+      if (paths[k].empty()) continue;
+      if (!name_.empty()) name_ += "+";
+      name_ += paths[k];
+      std::error_code ec;
+      size_ += fs::file_size(paths[k], ec);
+      streams[k] = readSensor(paths[k], k, base, kWhat[k]);
+    }
+    has_mag_ = !paths[2].empty();
+    samples_ = mergeSensorStreams(streams[0], streams[1], streams[2], names);
+  }
+  bool nextRaw(ImuSample& s) override {
+    if (i_ >= samples_.size()) return false;
+    s = samples_[i_++];
+    return true;
+  }
+  std::size_t location() const override { return i_; }
+  const char* locationKind() const override { return "merged sample"; }
+  bool hasMag() const override { return has_mag_ && !no_mag_; }
+  double progress() const override {
+    return samples_.empty() ? 1.0 : static_cast<double>(i_) / static_cast<double>(samples_.size());
+  }
+  std::uint64_t sizeBytes() const override { return size_; }
+  bool merged() const override { return true; }
+
+ private:
+  /// The file of sensor k: the time column and x,y,z (or the sensor's own names, gx,gy,gz, ...).
+  static std::vector<SensorReading> readSensor(const std::string& path, std::size_t k,
+                                               const CsvReadOptions& base, const char* what) {
+    const auto attempt = [&](bool xyz) {
+      CsvReadOptions o = base;
+      o.sensor_columns_optional = true;
+      o.require_mag = false;
+      for (std::size_t c = 1; c < kNumImuColumns; ++c) {
+        const bool mine = c >= 1 + 3 * k && c < 4 + 3 * k;
+        if (!mine) {
+          o.columns.names[c] = "\x01unused";  // a control byte: never a header name
+        } else if (xyz) {
+          o.columns.names[c] = std::string(1, static_cast<char>('x' + (c - 1) % 3));
+        }
+      }
+      return o;
+    };
+    std::optional<CsvImuReader> reader;
+    try {
+      reader.emplace(path, attempt(true));
+    } catch (const DataError& e) {
+      if (std::string_view(e.message()).find("missing required") == std::string_view::npos) throw;
+      try {
+        reader.emplace(path, attempt(false));
+      } catch (const DataError&) {
+        throw DataError(e.file(), e.line(), e.column(), e.column_name(),
+                        fmt::format("{} (a {} file has a time column and x,y,z)", e.message(), what));
+      }
+    }
+    std::vector<SensorReading> out;
+    ImuSample s;
+    while (reader->next(s)) {
+      const Vec3<double>& v = k == 0 ? s.gyr_body : k == 1 ? s.acc_body : s.mag_body;
+      out.push_back({s.t, v});
+    }
+    return out;
+  }
+
+  std::vector<ImuSample> samples_;
+  std::size_t i_ = 0;
+  std::uint64_t size_ = 0;
+  bool has_mag_ = false;
+};
+
+/// Long-format CSV: a header with the time column (t, or --columns t=NAME), `sensor` and x,y,z, one
+/// reading per line, `sensor` naming the sensor (gyr, gyro, gyroscope; acc, accel, accelerometer;
+/// mag, magnetometer; case-insensitive). Read whole, split by sensor and merged like separate files.
+class LongFormatSource final : public SampleSource {
+ public:
+  LongFormatSource(const std::string& path, const CsvReadOptions& opts) {
+    name_ = path;
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw IoError(path, "cannot open for reading");
+    std::error_code ec;
+    size_ = fs::file_size(path, ec);
+    std::array<std::vector<SensorReading>, 3> streams;
+    std::string line;
+    std::size_t line_no = 0;
+    std::vector<std::string> header;
+    std::size_t col_t = 0, col_s = 0, col_x = 0;
+    char delim = ',';
+    const double tf = toSiFactor(opts.time_unit);
+    const std::array<double, 3> vf{toSiFactor(opts.gyr_unit), toSiFactor(opts.acc_unit),
+                                   toSiFactor(opts.mag_unit)};
+    while (std::getline(in, line)) {
+      ++line_no;
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      const std::string_view tl = trim(line);
+      if (tl.empty() || tl.front() == '#') continue;
+      if (header.empty()) {
+        delim = opts.delimiter != '\0' ? opts.delimiter : longDelimiter(tl);
+        header = split(tl, delim);
+        col_t = find(header, opts.columns.names[0], path, line_no);
+        col_s = find(header, "sensor", path, line_no);
+        col_x = find(header, "x", path, line_no);
+        for (const char* a : {"y", "z"}) (void)find(header, a, path, line_no);
+        continue;
+      }
+      const std::vector<std::string> f = split(tl, delim);
+      if (f.size() != header.size())
+        throw DataError(
+            path, line_no, 0, {},
+            fmt::format("expected {} fields (as in the header), found {}", header.size(), f.size()));
+      const int k = sensorIndex(lower(f[col_s]));
+      if (k < 0)
+        throw DataError(path, line_no, col_s + 1, header[col_s],
+                        fmt::format("unknown sensor '{}' (gyr, acc or mag)", f[col_s]));
+      SensorReading r;
+      r.t = number(f[col_t], path, line_no, col_t, header) * tf;
+      const std::array<std::size_t, 3> cols{col_x, find(header, "y", path, line_no),
+                                            find(header, "z", path, line_no)};
+      for (std::size_t a = 0; a < 3; ++a)
+        r.v(static_cast<Eigen::Index>(a)) =
+            number(f[cols[a]], path, line_no, cols[a], header) * vf[static_cast<std::size_t>(k)];
+      streams[static_cast<std::size_t>(k)].push_back(r);
+    }
+    if (header.empty()) throw DataError(path, "empty file: no header");
+    if (streams[0].empty() || streams[1].empty())
+      throw DataError(path,
+                      "a long-format file needs gyroscope and accelerometer readings (sensor gyr and acc)");
+    has_mag_ = !streams[2].empty();
+    const std::vector<std::string> names{path + " (gyr)", path + " (acc)", path + " (mag)"};
+    samples_ = mergeSensorStreams(streams[0], streams[1], streams[2], names);
+  }
+  bool nextRaw(ImuSample& s) override {
+    if (i_ >= samples_.size()) return false;
+    s = samples_[i_++];
+    return true;
+  }
+  std::size_t location() const override { return i_; }
+  const char* locationKind() const override { return "merged sample"; }
+  bool hasMag() const override { return has_mag_ && !no_mag_; }
+  double progress() const override {
+    return samples_.empty() ? 1.0 : static_cast<double>(i_) / static_cast<double>(samples_.size());
+  }
+  std::uint64_t sizeBytes() const override { return size_; }
+  bool merged() const override { return true; }
+
+  /// True when the header line of `path` names a `sensor` column and x, y, z (long format).
+  static bool detect(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::string line;
+    for (int n = 0; n < 100 && std::getline(in, line); ++n) {
+      const std::string_view tl = trim(line);
+      if (tl.empty() || tl.front() == '#') continue;
+      const auto h = split(tl, longDelimiter(tl));
+      const auto has = [&](const char* name) {
+        return std::any_of(h.begin(), h.end(), [&](const std::string& x) { return lower(x) == name; });
+      };
+      return has("sensor") && has("x") && has("y") && has("z");
+    }
+    return false;
+  }
+
+ private:
+  static char longDelimiter(std::string_view l) {
+    const auto nc = std::count(l.begin(), l.end(), ',');
+    const auto ns = std::count(l.begin(), l.end(), ';');
+    const auto nt = std::count(l.begin(), l.end(), '\t');
+    if (ns > nc && ns >= nt) return ';';
+    if (nt > nc && nt > ns) return '\t';
+    return ',';
+  }
+  static std::vector<std::string> split(std::string_view l, char d) {
+    std::vector<std::string> out;
+    std::size_t a = 0;
+    for (;;) {
+      std::size_t b = l.find(d, a);
+      if (b == std::string_view::npos) b = l.size();
+      std::string_view f = trim(l.substr(a, b - a));
+      if (f.size() >= 2 && f.front() == '"' && f.back() == '"') f = f.substr(1, f.size() - 2);
+      out.emplace_back(f);
+      if (b == l.size()) break;
+      a = b + 1;
+    }
+    return out;
+  }
+  static std::size_t find(const std::vector<std::string>& h, const std::string& name, const std::string& path,
+                          std::size_t line) {
+    for (std::size_t i = 0; i < h.size(); ++i)
+      if (h[i] == name) return i;
+    for (std::size_t i = 0; i < h.size(); ++i)
+      if (lower(h[i]) == lower(name)) return i;
+    throw DataError(path, line, 0, {},
+                    fmt::format("long-format header (t,sensor,x,y,z) has no column '{}'", name));
+  }
+  static int sensorIndex(const std::string& s) {
+    if (s == "gyr" || s == "gyro" || s == "gyroscope" || s == "g") return 0;
+    if (s == "acc" || s == "accel" || s == "accelerometer" || s == "a") return 1;
+    if (s == "mag" || s == "magnetometer" || s == "magn" || s == "m") return 2;
+    return -1;
+  }
+  static double number(const std::string& f, const std::string& path, std::size_t line, std::size_t col,
+                       const std::vector<std::string>& h) {
+    double v = 0;
+    const char* b = f.data();
+    if (!f.empty() && f.front() == '+') ++b;
+    const auto r = std::from_chars(b, f.data() + f.size(), v);
+    if (f.empty() || r.ec != std::errc() || r.ptr != f.data() + f.size())
+      throw DataError(path, line, col + 1, h[col], fmt::format("expected a number, found '{}'", f));
+    return v;
+  }
+
+  std::vector<ImuSample> samples_;
+  std::size_t i_ = 0;
+  std::uint64_t size_ = 0;
+  bool has_mag_ = false;
+};
+
 bool hasHdf5Signature(const std::string& path) {
   static constexpr char kSig[8] = {'\x89', 'H', 'D', 'F', '\r', '\n', '\x1a', '\n'};
   std::ifstream f(path, std::ios::binary);
@@ -869,6 +1099,8 @@ std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOpt
       if (o.rate_hz > 0 || !o.columns.empty())
         warn("--rate / --columns / unit options do not apply to HDF5 input (BROAD layout, SI units)");
       src = std::make_unique<Hdf5Source>(path);
+    } else if (LongFormatSource::detect(path)) {
+      src = std::make_unique<LongFormatSource>(path, csv);
     } else {
       auto s = std::make_unique<CsvFileSource>(path, csv);
       for (auto& w : s->headerWarnings()) header_findings.push_back(std::move(w));
@@ -884,6 +1116,28 @@ std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOpt
   // HDF5 input is SI by definition: check it against the default units
   const bool hdf5 = dynamic_cast<Hdf5Source*>(src.get()) != nullptr;
   src->plausibility_ = std::make_unique<InputPlausibility>(hdf5 ? CsvReadOptions{} : csv);
+  return src;
+}
+
+std::unique_ptr<SampleSource> openSensorFiles(const std::array<std::string, 3>& paths,
+                                              const InputOptions& o) {
+  if (paths[0].empty() || paths[1].empty())
+    throw UsageError("separate sensor files need at least --gyr FILE and --acc FILE (and --mag FILE for 9D)");
+  if (o.rate_hz > 0)
+    throw UsageError("--rate does not apply to separate sensor files: each has its own time column");
+  if (o.no_header) throw UsageError("--no-header does not apply to separate sensor files (header t,x,y,z)");
+  for (const auto& p : paths) {
+    if (p.empty()) continue;
+    if (p == "-") throw UsageError("separate sensor files must be files, not '-'");
+    std::error_code ec;
+    const auto st = fs::status(p, ec);
+    if (!fs::exists(st)) throw IoError(p, "no such file");
+    if (!fs::is_regular_file(st)) throw IoError(p, "is not a regular file");
+  }
+  auto src = std::make_unique<MergedSensorSource>(paths, toCsvOptions(o));
+  src->remap_ = o.remap.empty() ? Remap{} : parseRemap(o.remap);
+  src->no_mag_ = o.no_mag;
+  src->strict_ = o.strict;
   return src;
 }
 

@@ -549,12 +549,16 @@ void ekf21SmoothBatch(Ekf21<T>& filter, const Ekf21BatchInput<T>& in, const Ekf2
   sm.filter().setState(filter.getState());
   const bool has_mag = !in.mag_body.empty();
   auto at = [](std::span<const T> s, std::size_t i) { return V3(s[3 * i], s[3 * i + 1], s[3 * i + 2]); };
+  // A row the masks mark absent for a sensor is given to the filter as NaN (absent) for it.
+  const V3 absent = V3::Constant(std::numeric_limits<T>::quiet_NaN());
   for (std::size_t i = 0; i < n; ++i) {
     const T dt = in.t.empty() ? in.dt : (i == 0 ? T(0) : in.t[i] - in.t[i - 1]);
+    const V3 acc = !in.acc_present.empty() && in.acc_present[i] == 0 ? absent : at(in.acc_body, i);
     if (has_mag) {
-      sm.update(at(in.gyr_body, i), at(in.acc_body, i), at(in.mag_body, i), dt);
+      const V3 mag = !in.mag_present.empty() && in.mag_present[i] == 0 ? absent : at(in.mag_body, i);
+      sm.update(at(in.gyr_body, i), acc, mag, dt);
     } else {
-      sm.update(at(in.gyr_body, i), at(in.acc_body, i), dt);
+      sm.update(at(in.gyr_body, i), acc, dt);
     }
   }
   sm.smooth();
@@ -586,11 +590,13 @@ void ekf21SmoothBatch(Ekf21<T>& filter, const Ekf21BatchInput<T>& in, const Ekf2
     if (!out.lin_acc_body.empty()) {
       const V3 a = at(in.acc_body, i);
       const Mat3<T> R = sm.quaternionEnuState(i).toRotationMatrix();
-      const bool ok = a.allFinite() && a.squaredNorm() > T(0);
+      const bool ok =
+          (in.acc_present.empty() || in.acc_present[i] != 0) && a.allFinite() && a.squaredNorm() > T(0);
       put3(out.lin_acc_body, i, ok ? V3(a - ba - g * R.row(2).transpose()) : V3::Constant(nan));
     }
     if (!out.field_body.empty()) {
-      const V3 m = has_mag ? at(in.mag_body, i) : V3::Constant(nan);
+      const V3 m = has_mag && (in.mag_present.empty() || in.mag_present[i] != 0) ? at(in.mag_body, i)
+                                                                                 : V3::Constant(nan);
       const bool ok = m.allFinite() && m.squaredNorm() > T(0);
       put3(out.field_body, i, ok ? V3((m - bm) / gamma_scale) : V3::Constant(nan));
     }
