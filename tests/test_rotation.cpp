@@ -21,7 +21,9 @@ Vec3d randomUnit(std::mt19937_64& rng) {
   return Vec3d(N(rng), N(rng), N(rng)).normalized();
 }
 
-double quatDist(const Quatd& a, const Quatd& b) { return std::min((a.coeffs() - b.coeffs()).norm(), (a.coeffs() + b.coeffs()).norm()); }
+double quatDist(const Quatd& a, const Quatd& b) {
+  return std::min((a.coeffs() - b.coeffs()).norm(), (a.coeffs() + b.coeffs()).norm());
+}
 
 }  // namespace
 
