@@ -624,6 +624,24 @@ TEST(NewUserDocs, CliDocHasASectionForEverySubcommand) {
   EXPECT_NE(readme.find("data/broad_excerpt_ref.csv"), std::string::npos);
 }
 
+// The README's set-up commands print the table the README shows (and docs/cli.md, data/README.md
+// quote): the figures of the shipped excerpt under the current filter.
+TEST(NewUserDocs, ReadmeExcerptFiguresAreTheFiltersOwn) {
+  const fs::path est = tmpDir() / "broad_excerpt_est.csv";
+  const Result r = run("run " + q(fs::path(kSrc) / "data/broad_excerpt.csv") + " -o " + q(est));
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const Result e = run("eval " + q(est) + " " + q(fs::path(kSrc) / "data/broad_excerpt_ref.csv"));
+  ASSERT_EQ(e.rc, 0) << e.err;
+  std::string table_line;
+  for (const std::string& l : lines(e.out))
+    if (l.rfind("RMSE [deg]", 0) == 0) table_line = l;
+  ASSERT_FALSE(table_line.empty()) << e.out;
+  for (const char* doc : {"README.md", "docs/cli.md"}) {
+    EXPECT_NE(slurp(fs::path(kSrc) / doc).find(table_line), std::string::npos)
+        << doc << " does not show the line the commands print: " << table_line;
+  }
+}
+
 // ---- the library side: CsvImuReader and InputPlausibility
 // ---------------------------------------------------
 
