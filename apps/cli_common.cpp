@@ -837,10 +837,34 @@ bool hdf5Extension(const std::string& path) {
 
 }  // namespace
 
+/// A source of samples merged in memory (by mergeSensorStreams) from readings of each sensor.
+class MergedSamplesSource : public SampleSource {
+ public:
+  bool nextRaw(ImuSample& s) override {
+    if (i_ >= samples_.size()) return false;
+    s = samples_[i_++];
+    return true;
+  }
+  std::size_t location() const override { return i_; }
+  const char* locationKind() const override { return "merged sample"; }
+  bool hasMag() const override { return has_mag_ && !no_mag_; }
+  double progress() const override {
+    return samples_.empty() ? 1.0 : static_cast<double>(i_) / static_cast<double>(samples_.size());
+  }
+  std::uint64_t sizeBytes() const override { return size_; }
+  bool merged() const override { return true; }
+
+ protected:
+  std::vector<ImuSample> samples_;
+  std::size_t i_ = 0;
+  std::uint64_t size_ = 0;
+  bool has_mag_ = false;
+};
+
 /// Separate per-sensor CSV files (orient run --gyr G.csv --acc A.csv [--mag M.csv]): each read whole
 /// (its own time column, its own rate), merged by mergeSensorStreams() into one sample per distinct
 /// time stamp; a sensor without a reading at that time is NaN (absent) in it.
-class MergedSensorSource final : public SampleSource {
+class MergedSensorSource final : public MergedSamplesSource {
  public:
   MergedSensorSource(const std::array<std::string, 3>& paths, const CsvReadOptions& base) {
     static constexpr std::array<const char*, 3> kWhat{"gyroscope", "accelerometer", "magnetometer"};
@@ -858,19 +882,6 @@ class MergedSensorSource final : public SampleSource {
     has_mag_ = !paths[2].empty();
     samples_ = mergeSensorStreams(streams[0], streams[1], streams[2], names);
   }
-  bool nextRaw(ImuSample& s) override {
-    if (i_ >= samples_.size()) return false;
-    s = samples_[i_++];
-    return true;
-  }
-  std::size_t location() const override { return i_; }
-  const char* locationKind() const override { return "merged sample"; }
-  bool hasMag() const override { return has_mag_ && !no_mag_; }
-  double progress() const override {
-    return samples_.empty() ? 1.0 : static_cast<double>(i_) / static_cast<double>(samples_.size());
-  }
-  std::uint64_t sizeBytes() const override { return size_; }
-  bool merged() const override { return true; }
 
  private:
   /// The file of sensor k: the time column and x,y,z (or the sensor's own names, gx,gy,gz, ...).
@@ -910,17 +921,12 @@ class MergedSensorSource final : public SampleSource {
     }
     return out;
   }
-
-  std::vector<ImuSample> samples_;
-  std::size_t i_ = 0;
-  std::uint64_t size_ = 0;
-  bool has_mag_ = false;
 };
 
 /// Long-format CSV: a header with the time column (t, or --columns t=NAME), `sensor` and x,y,z, one
 /// reading per line, `sensor` naming the sensor (gyr, gyro, gyroscope; acc, accel, accelerometer;
 /// mag, magnetometer; case-insensitive). Read whole, split by sensor and merged like separate files.
-class LongFormatSource final : public SampleSource {
+class LongFormatSource final : public MergedSamplesSource {
  public:
   LongFormatSource(const std::string& path, const CsvReadOptions& opts) {
     name_ = path;
@@ -977,19 +983,6 @@ class LongFormatSource final : public SampleSource {
     const std::vector<std::string> names{path + " (gyr)", path + " (acc)", path + " (mag)"};
     samples_ = mergeSensorStreams(streams[0], streams[1], streams[2], names);
   }
-  bool nextRaw(ImuSample& s) override {
-    if (i_ >= samples_.size()) return false;
-    s = samples_[i_++];
-    return true;
-  }
-  std::size_t location() const override { return i_; }
-  const char* locationKind() const override { return "merged sample"; }
-  bool hasMag() const override { return has_mag_ && !no_mag_; }
-  double progress() const override {
-    return samples_.empty() ? 1.0 : static_cast<double>(i_) / static_cast<double>(samples_.size());
-  }
-  std::uint64_t sizeBytes() const override { return size_; }
-  bool merged() const override { return true; }
 
   /// True when the header line of `path` names a `sensor` column and x, y, z (long format).
   static bool detect(const std::string& path) {
@@ -1055,11 +1048,6 @@ class LongFormatSource final : public SampleSource {
       throw DataError(path, line, col + 1, h[col], fmt::format("expected a number, found '{}'", f));
     return v;
   }
-
-  std::vector<ImuSample> samples_;
-  std::size_t i_ = 0;
-  std::uint64_t size_ = 0;
-  bool has_mag_ = false;
 };
 
 bool hasHdf5Signature(const std::string& path) {
