@@ -9,7 +9,8 @@ Conventions (everywhere in this package):
 * SI units: s, rad/s, m/s², µT (magnetic field). Euler angles are roll, pitch, yaw (intrinsic ZYX).
 * Arrays hold one sample per row: ``(N, 3)`` vectors, ``(N, 4)`` quaternions.
 
-Filters: :class:`Ekf21` (the two-step EKF of Farahan et al. 2022), :class:`Madgwick`,
+Filters: :class:`Ekf21` (the two-step EKF of Farahan et al. 2022), :class:`Paper21` (its full
+21-state model as published), :class:`Madgwick`,
 :class:`Mahony`, each with ``update()`` (one sample) and ``update_batch()`` (numpy arrays, read in
 place, GIL released). Readers: :func:`read_csv`, :func:`read_broad`. Metrics: :func:`errors`,
 :func:`rmse`, :func:`evaluate`. Simulation: :func:`simulate`. Figures: :mod:`orient.plot`.
@@ -20,6 +21,7 @@ from ._orient import (  # noqa: F401  (re-exported API)
     __version__,
     Ekf21,
     Ekf21State,
+    Paper21,
     Madgwick,
     Mahony,
     Error,

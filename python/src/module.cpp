@@ -30,6 +30,7 @@
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
 #include "orient/metrics.hpp"
+#include "orient/paper21.hpp"
 #include "orient/params_io.hpp"
 #include "orient/rotation.hpp"
 #include "orient/simulate.hpp"
@@ -417,6 +418,35 @@ py::dict ekfBatch(PyEkf21& self, py::handle gyr, py::handle acc, py::handle mag,
         for (int k = 0; k < 3; ++k) fieldp[3 * i + k] = bmp[3 * i + k] = kNaN;
       }
     }
+  }
+  return py::dict("quat"_a = quat, "euler_deg"_a = euler, "rate"_a = rate, "lin_acc"_a = lin,
+                  "field"_a = field, "bias_gyr"_a = bg, "bias_acc"_a = ba, "bias_mag"_a = bm,
+                  "flags"_a = flags);
+}
+
+struct PyPaper21 {
+  PyPaper21(const orient::Ekf21Params& p, const orient::Paper21Params& p21, double r) : f(p, p21), rate(r) {}
+  orient::Paper21<double> f;
+  double rate;
+  std::mutex mu;
+};
+
+py::dict paper21Batch(PyPaper21& self, py::handle gyr, py::handle acc, py::handle mag, py::handle t) {
+  const BatchIn b = batchIn(gyr, acc, mag, t);
+  const py::ssize_t n = b.n;
+  auto quat = newRows(n, 4), euler = newRows(n, 3), rate = newRows(n, 3), lin = newRows(n, 3),
+       field = newRows(n, 3), bg = newRows(n, 3), ba = newRows(n, 3), bm = newRows(n, 3);
+  py::array_t<std::uint32_t> flags(n);
+  const orient::Ekf21BatchInput<double> in{spanOf(b.gyr), spanOf(b.acc), spanOf(b.mag), spanOf(b.t),
+                                           1.0 / self.rate};
+  const orient::Ekf21BatchOutput<double> out{
+      spanOut(quat), spanOut(euler), spanOut(rate),
+      spanOut(lin),  spanOut(field), spanOut(bg),
+      spanOut(ba),   spanOut(bm),    {flags.mutable_data(), static_cast<std::size_t>(n)}};
+  {
+    py::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(self.mu);
+    self.f.updateBatch(in, out);
   }
   return py::dict("quat"_a = quat, "euler_deg"_a = euler, "rate"_a = rate, "lin_acc"_a = lin,
                   "field"_a = field, "bias_gyr"_a = bg, "bias_acc"_a = ba, "bias_mag"_a = bm,
@@ -1104,6 +1134,95 @@ PYBIND11_MODULE(_orient, m) {
   });
 
   // ---- Ekf21 ----
+  py::class_<PyPaper21> p21(
+      m, "Paper21",
+      R"doc(The paper's full 21-state EKF (omega, a, m as states, the gyroscope as a measurement).
+
+Paper21(rate, **params): the keyword arguments set any field of Ekf21Params (the shared ones:
+frame, gravity, initialisation, gates) and the p21_* noise parameters of Paper21Params, in SI units;
+Paper21.param_info() lists the p21_* ones. docs/paper21.md describes the model; Ekf21 (the compact
+model) is the default filter and scores better on BROAD.
+)doc");
+  p21.def(py::init([](double rate, const py::kwargs& kw) {
+            orient::Ekf21Params p;
+            orient::Paper21Params q;
+            for (auto item : kw) {
+              const std::string name = item.first.cast<std::string>();
+              if (name.rfind("p21_", 0) == 0) {
+                applyParam(q, "Paper21", name, item.second);
+              } else {
+                applyParam(p, "Paper21", name, item.second);
+              }
+            }
+            p.model = orient::Ekf21Model::Paper21;
+            return std::make_unique<PyPaper21>(p, q, checkRate(rate));
+          }),
+          "rate"_a);
+  p21.def(
+      "update",
+      [](PyPaper21& self, py::handle gyr, py::handle acc, py::handle mag, py::object dt) {
+        const Vec3d g = vec3(gyr, "gyr"), a = vec3(acc, "acc");
+        const double h = sampleDt(self.rate, dt);
+        std::lock_guard<std::mutex> lock(self.mu);
+        if (mag.is_none()) return self.f.update(g, a, h);
+        return self.f.update(g, a, vec3(mag, "mag"), h);
+      },
+      "gyr"_a, "acc"_a, "mag"_a = py::none(), "dt"_a = py::none(),
+      "One sample: gyr [rad/s], acc [m/s²], mag [µT] (None: 6D), sensor frame; dt [s] defaults to 1/rate. "
+      "Returns the sample's flags.");
+  p21.def("update_batch", &paper21Batch, "gyr"_a, "acc"_a, "mag"_a = py::none(), "t"_a = py::none(),
+          "As Ekf21.update_batch (without masks or smoothing): (N,3) inputs, optional time stamps t; returns "
+          "quat, euler_deg, rate, lin_acc, field, bias_gyr, bias_acc, bias_mag (N,·) and flags (N,).");
+  p21.def(
+      "set_initial_orientation",
+      [](PyPaper21& self, py::handle q, double sigma) {
+        self.f.setInitialOrientation(quatArg(q, "q").normalized(), sigma);
+      },
+      "q"_a, "sigma"_a = 0.2,
+      "Start from q [w x y z] (sensor-to-earth) with std sigma [rad]; call before the first update.");
+  p21.def("reset", [](PyPaper21& self) { self.f.reset(); });
+  p21.def_readwrite("rate_hz", &PyPaper21::rate, "Sampling rate [Hz] used when no time stamps are given.");
+  p21.def_property_readonly(
+      "params",
+      [](PyPaper21& self) {
+        py::dict d = paramsDict(self.f.params());
+        for (auto item : paramsDict(self.f.params21())) d[item.first] = item.second;
+        return d;
+      },
+      "Current parameters (the shared Ekf21Params and the p21_* ones) as a dict.");
+  p21.def_static("param_info", &paramInfoList<orient::Paper21Params>,
+                 "Name, unit, description, default and range of every p21_* parameter.");
+  p21.def_property_readonly(
+      "quaternion", [](PyPaper21& self) { return quatToNumpy(self.f.quaternion()); },
+      "Orientation q_earth_body [w x y z], w >= 0, in params['frame'].");
+  p21.def_property_readonly(
+      "euler_deg",
+      [](PyPaper21& self) { return toNumpy(self.f.eulerRad().unaryExpr(&orient::rad2deg<double>)); },
+      "Roll, pitch, yaw [deg].");
+  p21.def_property_readonly(
+      "rate", [](PyPaper21& self) { return toNumpy(self.f.rate()); },
+      "ω, the rate state [rad/s], sensor frame.");
+  p21.def_property_readonly(
+      "lin_acc", [](PyPaper21& self) { return toNumpy(self.f.linAcc()); },
+      "a [m/s²], sensor frame, gravity removed.");
+  p21.def_property_readonly(
+      "field", [](PyPaper21& self) { return toNumpy(self.f.field()); }, "m [µT], sensor frame.");
+  p21.def_property_readonly(
+      "gyr_bias", [](PyPaper21& self) { return toNumpy(self.f.gyrBias()); }, "x_g [rad/s].");
+  p21.def_property_readonly(
+      "acc_bias", [](PyPaper21& self) { return toNumpy(self.f.accBias()); }, "x_a [m/s²].");
+  p21.def_property_readonly(
+      "mag_bias", [](PyPaper21& self) { return toNumpy(self.f.magBias()); }, "x_m [µT].");
+  p21.def_property_readonly(
+      "state21", [](PyPaper21& self) { return matToNumpy(self.f.state21()).attr("reshape")(21); },
+      "[η = 0, ω, x_g, a (ENU), x_a, m (ENU), x_m] (eq. 10).");
+  p21.def_property_readonly(
+      "covariance21", [](PyPaper21& self) { return matToNumpy(self.f.covariance21()); },
+      "21×21 covariance of state21's error.");
+  p21.def_property_readonly(
+      "flags", [](PyPaper21& self) { return self.f.flags(); }, "Flags of the last sample.");
+  p21.def_property_readonly("initialised", [](PyPaper21& self) { return self.f.initialised(); });
+
   py::class_<orient::Ekf21State<double>>(m, "Ekf21State",
                                          "Opaque snapshot of an Ekf21's state (get_state() / set_state()).")
       .def_property_readonly(
@@ -1137,9 +1256,7 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
             orient::Ekf21Params p;
             applyKwargs(p, "Ekf21", kw);
             if (p.model != orient::Ekf21Model::Compact) {
-              throw py::value_error(
-                  "Ekf21 runs model='compact'; model='paper21' runs in the C++ library and the "
-                  "CLI (orient run/eval --set model=paper21), not yet in Python");
+              throw py::value_error("Ekf21 runs model='compact'; for model='paper21' use orient.Paper21");
             }
             return std::make_unique<PyEkf21>(p, checkRate(rate));
           }),
