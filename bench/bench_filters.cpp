@@ -84,6 +84,19 @@ double threadCpuNs() {
   return double(ts.tv_sec) * 1e9 + double(ts.tv_nsec);
 }
 
+/// Counters of a benchmark that runs n samples per iteration since t0 / cpu0: CPU time per sample
+/// (comparable with the CPU column of the per-sample benchmarks) and wall time per sample.
+void perSampleCounters(benchmark::State& state, std::size_t n, std::chrono::steady_clock::time_point t0,
+                       double cpu0) {
+  const double cpu = threadCpuNs() - cpu0;
+  const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+  const double samples = double(n) * double(state.iterations());
+  state.counters["ns_per_sample"] = benchmark::Counter(cpu / samples);
+  state.counters["wall_ns_per_sample"] = benchmark::Counter(ns / samples);
+  state.SetItemsProcessed(static_cast<std::int64_t>(samples));
+  state.SetLabel(std::to_string(n) + " samples/iteration");
+}
+
 template <typename T>
 void setSampleCounters(benchmark::State& state) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
@@ -151,14 +164,7 @@ void BM_Ekf21Batch(benchmark::State& state) {
     benchmark::DoNotOptimize(quat.data());
     benchmark::ClobberMemory();
   }
-  const double cpu = threadCpuNs() - cpu0;
-  const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
-  const double samples = double(n) * double(state.iterations());
-  // CPU time per sample (comparable with the CPU column of the per-sample benchmarks) and wall time.
-  state.counters["ns_per_sample"] = benchmark::Counter(cpu / samples);
-  state.counters["wall_ns_per_sample"] = benchmark::Counter(ns / samples);
-  state.SetItemsProcessed(static_cast<std::int64_t>(samples));
-  state.SetLabel(std::to_string(n) + " samples/iteration");
+  perSampleCounters(state, n, t0, cpu0);
 }
 
 /// Offline smoothing over the same recording, timed like BM_Ekf21Batch: per iteration the forward
@@ -188,13 +194,7 @@ void BM_Ekf21Smooth(benchmark::State& state) {
     benchmark::DoNotOptimize(quat.data());
     benchmark::ClobberMemory();
   }
-  const double cpu = threadCpuNs() - cpu0;
-  const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
-  const double samples = double(n) * double(state.iterations());
-  state.counters["ns_per_sample"] = benchmark::Counter(cpu / samples);
-  state.counters["wall_ns_per_sample"] = benchmark::Counter(ns / samples);
-  state.SetItemsProcessed(static_cast<std::int64_t>(samples));
-  state.SetLabel(std::to_string(n) + " samples/iteration");
+  perSampleCounters(state, n, t0, cpu0);
 }
 
 /// A recording with its own dt per sample (real data, or a simulation other than "brisk").

@@ -135,6 +135,9 @@ void Ekf21<T>::setup() {
   c_.cos_heading_reset = std::cos(deg2rad(T(std::clamp(p_.heading_reset_deg, 0.0, 180.0))));
   c_.cos_tilt_reset = std::cos(deg2rad(T(std::clamp(p_.tilt_reset_deg, 0.0, 180.0))));
   c_.init_bias_bound = T(std::sqrt(kChi2Quantile99Dof3) * p_.gyr_bias_sigma0);
+  const bool monitor = p_.gyr_noise > 0;
+  c_.acc_ms_tc = monitor && p_.acc_noise > 0 ? T(p_.acc_noise / p_.gyr_noise / p_.gravity) : T(0);
+  c_.mag_ms_tc_num = monitor && p_.mag_noise > 0 ? T(p_.mag_noise / p_.gyr_noise) : T(0);
   dtc_ = DtCoeffs{};  // the parameters behind them may have changed
 }
 
@@ -145,6 +148,7 @@ const typename Ekf21<T>::DtCoeffs& Ekf21<T>::dtCoeffs(T dt) {
     dtc_.k_rest = dt / (T(p_.rest_filter_tau) + dt);
     dtc_.k_acc_lp = dt / (T(p_.acc_lowpass_tau) + dt);
     dtc_.k_mag_lp = dt / (T(kMagLowpassTau) + dt);
+    dtc_.k_acc_ms = dt / (c_.acc_ms_tc + dt);
     dtc_.lp_var_factor = dtc_.k_rest / (T(2) - dtc_.k_rest);
     dtc_.r_acc = c_.acc_n2 / dt;
     dtc_.r_mag = c_.mag_n2 / dt;
@@ -851,7 +855,10 @@ void Ekf21<T>::correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& 
   const detail::GainTerm<T> terms[2] = {{0, {g * R(1, 0), g * R(1, 1), g * R(1, 2)}},
                                         {1, {-g * R(0, 0), -g * R(0, 1), -g * R(0, 2)}}};
   // horizontal earth-frame innovation: R ε (= f_lp − g_up with the low-pass)
-  monitorAcc(R.row(0).dot(eps), R.row(1).dot(eps), in.dt_acc);
+  if (c_.acc_ms_tc > T(0)) {
+    const T k_ms = in.dt_acc == in.dt ? dtc.k_acc_ms : in.dt_acc / (c_.acc_ms_tc + in.dt_acc);
+    monitorAcc(R.row(0).dot(eps), R.row(1).dot(eps), k_ms);
+  }
   bool inflated = false;
   const T r_acc = in.dt_acc == in.dt ? dtc.r_acc : c_.acc_n2 / in.dt_acc;
   s_.nis_acc = measurementUpdate(eps, terms, 2, 2, r_acc, &inflated, flags);
@@ -930,11 +937,24 @@ void Ekf21<T>::correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   }
   terms[n++] = {12, {Rm(1, 0), Rm(1, 1), Rm(1, 2)}};
   terms[n++] = {13, {Rm(2, 0), Rm(2, 1), Rm(2, 2)}};
-  monitorMag(Rm * eps, dt);
+  if (c_.mag_ms_tc_num > T(0)) monitorMag(Rm.row(0).dot(eps), Rm.row(1).dot(eps), dt);
   bool inflated = false;
   const T r_mag = dt == in.dt ? dtc.r_mag : c_.mag_n2 / dt;
   s_.nis_mag = measurementUpdate(eps, terms, n, 3, r_mag, &inflated, flags);
   if (inflated) *flags |= kFlagMagInflated;
+}
+
+// The heading set from a field seen in the earth frame (tilt kept): rotating the earth frame by α,
+// the angle of the field's horizontal part from north, about the vertical brings the field to north,
+// q̃ ← Rz(α) ⊗ q̃; the heading's variance starts over at init_heading_sigma_deg, uncorrelated.
+template <typename T>
+void Ekf21<T>::turnHeadingToField(const Vec3T& m_earth) {
+  const T alpha = std::atan2(m_earth(0), m_earth(1));
+  s_.q_earth_body = (QuatT(Eigen::AngleAxis<T>(alpha, Vec3T::UnitZ())) * s_.q_earth_body).normalized();
+  const T hs = deg2rad(T(p_.init_heading_sigma_deg));
+  s_.P.row(2).setZero();
+  s_.P.col(2).setZero();
+  s_.P(2, 2) = hs * hs;
 }
 
 // The first usable magnetometer sample of a filter initialised without one (the magnetometer
@@ -955,12 +975,7 @@ void Ekf21<T>::headingFromField(const SampleIn& in, std::uint32_t* flags) {
     s_.P.template rightCols<2>().setZero();
     s_.P(12, 12) = s_.P(13, 13) = T(p_.mag_bias_sigma0 * p_.mag_bias_sigma0);
   }
-  const T alpha = std::atan2(m_earth(0), m_earth(1));
-  s_.q_earth_body = (QuatT(Eigen::AngleAxis<T>(alpha, Vec3T::UnitZ())) * s_.q_earth_body).normalized();
-  const T hs = deg2rad(T(p_.init_heading_sigma_deg));
-  s_.P.row(2).setZero();
-  s_.P.col(2).setZero();
-  s_.P(2, 2) = hs * hs;
+  turnHeadingToField(m_earth);
   s_.heading_from_field = true;
   s_.mag_gate.heading_off_time = T(0);
   *flags |= kFlagReinitialised;
@@ -1078,13 +1093,7 @@ bool Ekf21<T>::headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_bod
   const bool off = m_earth(1) < c_.cos_heading_reset * horiz;
   gate.heading_off_time = off ? gate.heading_off_time + dt : T(0);
   if (gate.heading_off_time < T(p_.heading_reset_time)) return false;
-  const T alpha = std::atan2(m_earth(0), m_earth(1));
-  // Rotating the earth frame by α about the vertical brings the field to north: q̃ ← Rz(α) ⊗ q̃.
-  s_.q_earth_body = (QuatT(Eigen::AngleAxis<T>(alpha, Vec3T::UnitZ())) * s_.q_earth_body).normalized();
-  const T hs = deg2rad(T(p_.init_heading_sigma_deg));
-  s_.P.row(2).setZero();
-  s_.P.col(2).setZero();
-  s_.P(2, 2) = hs * hs;
+  turnHeadingToField(m_earth);
   // x_m has absorbed part of the heading error while it lasted: start it over too.
   s_.bias_mag.setZero();
   s_.P.template middleRows<3>(9).setZero();
@@ -1327,23 +1336,22 @@ typename Ekf21<T>::Vec21 Ekf21<T>::state21() const {
 // the channel's correction time constant 1/k (the accelerometer innovation is low-passed with time
 // constant τ; its density at low frequencies is its variance times 2τ + dt).
 template <typename T>
-void Ekf21<T>::monitorAcc(T east, T north, T dt) {
-  if (!(dt > T(0)) || !(p_.acc_noise > 0) || !(p_.gyr_noise > 0)) return;
+void Ekf21<T>::monitorAcc(T east, T north, T gain) {
   const T e2 = T(0.5) * (east * east + north * north);
-  const T tc = T(p_.acc_noise / p_.gyr_noise) / c_.gravity;  // 1/k of the tilt channel
   T& ms = s_.noise.acc_ms;
-  ms = ms < T(0) ? e2 : ms + dt / (tc + dt) * (e2 - ms);
+  ms = ms < T(0) ? e2 : ms + gain * (e2 - ms);
 }
 
 template <typename T>
-void Ekf21<T>::monitorMag(const Vec3T& eps_earth, T dt) {
+void Ekf21<T>::monitorMag(T east, T north, T dt) {
   const Vec3T& mr = s_.mag_ref_earth;
-  const T mh = std::hypot(mr(0), mr(1));
-  if (!(dt > T(0)) || !(mh > T(0)) || !(p_.mag_noise > 0) || !(p_.gyr_noise > 0)) return;
-  const T across = (eps_earth(0) * mr(1) - eps_earth(1) * mr(0)) / mh;  // along east of the reference
-  const T tc = T(p_.mag_noise / p_.gyr_noise) / mh;                     // 1/k of the heading channel
+  const T mh2 = mr(0) * mr(0) + mr(1) * mr(1);
+  if (!(dt > T(0)) || !(mh2 > T(0))) return;
+  const T across = east * mr(1) - north * mr(0);  // along east of the reference, times |m_h|
+  const T a2 = across * across / mh2;
+  const T dt_mh = dt * std::sqrt(mh2);  // gain dt / (1/k + dt), 1/k = mag_ms_tc_num / |m_h|
   T& ms = s_.noise.mag_ms;
-  ms = ms < T(0) ? across * across : ms + dt / (tc + dt) * (across * across - ms);
+  ms = ms < T(0) ? a2 : ms + dt_mh / (c_.mag_ms_tc_num + dt_mh) * (a2 - ms);
 }
 
 template <typename T>

@@ -36,6 +36,12 @@ void adviseHugePages(void* p, std::size_t bytes) {
 
 // The recording grows by doubling into a new buffer that is advised before it is filled (std::vector's
 // own growth would touch the new buffer before it could be advised).
+/// A vector of the record (stored as float).
+template <typename T>
+Vec3<T> vec3Of(const float (&v)[3]) {
+  return Vec3<T>(T(v[0]), T(v[1]), T(v[2]));
+}
+
 void growRecords(std::vector<Ekf21SmootherRecord>* rec, std::size_t n) {
   if (n <= rec->capacity()) return;
   std::vector<Ekf21SmootherRecord> next;
@@ -60,12 +66,10 @@ struct Nominal {
 Nominal loadNominal(const Ekf21SmootherRecord& r) {
   Nominal x;
   x.q = Quatd(r.q[0], r.q[1], r.q[2], r.q[3]);
-  for (int i = 0; i < 3; ++i) {
-    x.bg(i) = r.bias_gyr[i];
-    x.ba(i) = r.bias_acc[i];
-    x.bm(i) = r.bias_mag[i];
-    x.mn(i) = r.mag_ref[i];
-  }
+  x.bg = vec3Of<double>(r.bias_gyr);
+  x.ba = vec3Of<double>(r.bias_acc);
+  x.bm = vec3Of<double>(r.bias_mag);
+  x.mn = vec3Of<double>(r.mag_ref);
   return x;
 }
 
@@ -198,7 +202,7 @@ struct Coeffs {
 Transition transition(const Coeffs& c, const Nominal& post, const Ekf21SmootherRecord& next) {
   Transition t;
   const double dt = next.dt;
-  const Vec3d gyr(next.gyr[0], next.gyr[1], next.gyr[2]);
+  const Vec3d gyr = vec3Of<double>(next.gyr);
   const Vec3d phi = (gyr - post.bg) * dt;
   Quatd q = post.q * expQuat<double>(phi);
   q.normalize();
@@ -463,7 +467,7 @@ typename Ekf21Smoother<T>::QuatT Ekf21Smoother<T>::quaternion(std::size_t k) con
   const Ekf21Params& p = f_.params();
   QuatT q = quaternionEnuState(k);
   if (p.gyr_latency > 0.0 && (r.flags & kFlagRejected) == 0) {
-    const Vec3T rate = Vec3T(T(r.gyr[0]), T(r.gyr[1]), T(r.gyr[2])) - gyrBias(k);
+    const Vec3T rate = vec3Of<T>(r.gyr) - gyrBias(k);
     q = (q * expQuat<T>(Vec3T(rate * T(p.gyr_latency)))).normalized();
   }
   if (p.frame == Frame::NED) q = enuToNed(q);
@@ -472,26 +476,22 @@ typename Ekf21Smoother<T>::QuatT Ekf21Smoother<T>::quaternion(std::size_t k) con
 
 template <typename T>
 typename Ekf21Smoother<T>::Vec3T Ekf21Smoother<T>::gyrBias(std::size_t k) const {
-  const auto& r = rec_.at(k);
-  return Vec3T(T(r.bias_gyr[0]), T(r.bias_gyr[1]), T(r.bias_gyr[2]));
+  return vec3Of<T>(rec_.at(k).bias_gyr);
 }
 
 template <typename T>
 typename Ekf21Smoother<T>::Vec3T Ekf21Smoother<T>::accBias(std::size_t k) const {
-  const auto& r = rec_.at(k);
-  return Vec3T(T(r.bias_acc[0]), T(r.bias_acc[1]), T(r.bias_acc[2]));
+  return vec3Of<T>(rec_.at(k).bias_acc);
 }
 
 template <typename T>
 typename Ekf21Smoother<T>::Vec3T Ekf21Smoother<T>::magBias(std::size_t k) const {
-  const auto& r = rec_.at(k);
-  return Vec3T(T(r.bias_mag[0]), T(r.bias_mag[1]), T(r.bias_mag[2]));
+  return vec3Of<T>(rec_.at(k).bias_mag);
 }
 
 template <typename T>
 typename Ekf21Smoother<T>::Vec3T Ekf21Smoother<T>::magRefEarth(std::size_t k) const {
-  const auto& r = rec_.at(k);
-  return Vec3T(T(r.mag_ref[0]), T(r.mag_ref[1]), T(r.mag_ref[2]));
+  return vec3Of<T>(rec_.at(k).mag_ref);
 }
 
 template <typename T>

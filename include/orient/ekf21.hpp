@@ -262,8 +262,8 @@ struct ORIENT_API Ekf21BatchInput {
   /// Per-sensor presence masks, N values each (non-zero: the row has a sample of that sensor);
   /// empty = present wherever the reading is finite. A row whose gyroscope is non-finite is a
   /// sample of the other sensors only: they are used at the next row with a gyroscope reading.
-  std::span<const std::uint8_t> acc_present;
-  std::span<const std::uint8_t> mag_present;
+  std::span<const std::uint8_t> acc_present{};
+  std::span<const std::uint8_t> mag_present{};
 };
 
 /// Output of the batch call; each span is either empty (not wanted) or sized for N rows.
@@ -392,6 +392,9 @@ class ORIENT_API Ekf21 {
     T gravity, gamma_scale, inv_gamma_scale, gate, cos_heading_reset, cos_tilt_reset, mag_norm_tol, dip_tol,
         rest_gyr, rest_acc;
     T init_bias_bound;  ///< rad/s: the largest window-mean rate plausible as a bias (√χ²₃(99 %) σ₀)
+    /// Averaging time constants of the noise monitor (reportedCovariance); 0 = monitor off.
+    T acc_ms_tc;      ///< s: the tilt channel's 1/k = acc_noise / (g · gyr_noise)
+    T mag_ms_tc_num;  ///< µT·s: mag_noise / gyr_noise (the heading channel's 1/k times |m_h|)
   };
   /// Coefficients that depend on dt only (low-pass gains, measurement variances): recomputed when
   /// dt changes, so that a log at a constant rate pays no division for them per sample.
@@ -399,6 +402,7 @@ class ORIENT_API Ekf21 {
     T dt = T(-1);                                       ///< the dt they were computed for (-1: none yet)
     T k_rest = T(0), k_acc_lp = T(0), k_mag_lp = T(0);  ///< dt / (τ + dt) of the three low-passes
     T r_acc = T(0), r_mag = T(0), r_rest = T(0);        ///< N² / dt of the three measurement updates
+    T k_acc_ms = T(0);       ///< dt / (acc_ms_tc + dt): gain of the accelerometer noise monitor
     T lp_var_factor = T(0);  ///< k / (2 − k), k = k_rest: variance of low-passed white noise over the raw one
   };
   const DtCoeffs& dtCoeffs(T dt);
@@ -406,6 +410,7 @@ class ORIENT_API Ekf21 {
   void initialiseFrom(const Vec3T& acc, const Vec3T& mag, bool has_mag, bool still, const Vec3T& gyr_mean,
                       T window_time);
   void headingFromField(const SampleIn& in, std::uint32_t* flags);
+  void turnHeadingToField(const Vec3T& m_earth);  ///< heading from the field (m_earth), tilt kept
   void setMagRef(T norm, T dip_rad);
   Mat3<T> timeUpdate(const Vec3T& gyr, T dt, bool saturated);  ///< returns R of the propagated q
   /// Generic measurement update with H = I on a bias block (bias_block = 1, 2, 3: x_g, x_a, x_m)
@@ -427,8 +432,8 @@ class ORIENT_API Ekf21 {
   void correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& dtc, std::uint32_t* flags);
   void correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
   void restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
-  void monitorAcc(T east, T north, T dt);         ///< Ekf21NoiseMonitor::acc_ms (reportedCovariance)
-  void monitorMag(const Vec3T& eps_earth, T dt);  ///< Ekf21NoiseMonitor::mag_ms (reportedCovariance)
+  void monitorAcc(T east, T north, T gain);  ///< Ekf21NoiseMonitor::acc_ms (reportedCovariance)
+  void monitorMag(T east, T north, T dt);    ///< Ekf21NoiseMonitor::mag_ms (reportedCovariance)
   bool healthy(bool full) const;  ///< covariance finite (full: all of it), variances ≥ 0, state finite
   bool headingReacquire(const Mat3<T>& R, const Vec3T& mag_corrected_body, T dt);
   bool tiltReacquire(T dt);
