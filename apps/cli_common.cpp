@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "orient/params_io.hpp"
+#include "text_detail.hpp"
 
 namespace fs = std::filesystem;
 
@@ -26,17 +27,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
-  return s;
-}
-
-std::string lower(std::string_view s) {
-  std::string r(s);
-  for (char& c : r) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return r;
-}
+using detail::lower;
 
 }  // namespace
 
@@ -54,7 +45,7 @@ std::vector<double> parseDoubleList(std::string_view text, std::size_t n, std::s
   for (;;) {
     std::size_t q = text.find(',', p);
     if (q == std::string_view::npos) q = text.size();
-    std::string_view f = trim(text.substr(p, q - p));
+    std::string_view f = detail::trimBlanks(text.substr(p, q - p));
     if (!f.empty() && f.front() == '+') f.remove_prefix(1);
     double x = 0;
     const auto r = std::from_chars(f.data(), f.data() + f.size(), x);
@@ -109,7 +100,7 @@ Remap parseRemap(std::string_view spec) {
   for (;;) {
     std::size_t q = spec.find(',', p);
     if (q == std::string_view::npos) q = spec.size();
-    std::string_view f = trim(spec.substr(p, q - p));
+    std::string_view f = detail::trimBlanks(spec.substr(p, q - p));
     if (i >= 3) throw bad("more than three axes");
     double s = 1;
     if (!f.empty() && (f.front() == '-' || f.front() == '+')) {
@@ -626,208 +617,46 @@ class Hdf5Source final : public SampleSource {
   std::uint64_t size_ = 0;
 };
 
-/// CSV on standard input, for live streams. CsvImuReader reads its input in large blocks, which on a
-/// pipe would wait for a block to fill; so this source reads whatever is available (read(2)), and
-/// parses each batch of complete lines with a CsvImuReader over "header + batch" (line numbers and
-/// sample times mapped back to the whole stream). Memory is bounded by the largest batch (64 KiB) plus
-/// the longest line.
+/// CSV on standard input (or a FIFO), for live streams: one CsvImuReader reading with read(2), which
+/// returns whatever the pipe holds instead of waiting for a block to fill, so each sample is passed
+/// on as soon as its line is complete. Memory is bounded by the longest line plus one read.
 class StdinCsvSource final : public SampleSource {
  public:
   explicit StdinCsvSource(const CsvReadOptions& opts, int fd = STDIN_FILENO, std::string name = "<stdin>")
-      : opts_(opts), fd_(fd) {
+      : fd_(fd), reader_(readerOf(fd, name, opts)) {
     name_ = std::move(name);
-    batch_opts_ = opts_;
-    readHeader();
   }
   ~StdinCsvSource() override {
     if (fd_ != STDIN_FILENO) ::close(fd_);
   }
   StdinCsvSource(const StdinCsvSource&) = delete;
   StdinCsvSource& operator=(const StdinCsvSource&) = delete;
-  bool nextRaw(ImuSample& s) override {
-    for (;;) {
-      if (reader_) {
-        bool got = false;
-        try {
-          got = reader_->next(s);
-        } catch (const DataError& e) {
-          throw remapError(e);
-        }
-        mergeBadLines();
-        if (got) {
-          location_ = mapLine(reader_->line());
-          if (opts_.rate_hz) s.t = static_cast<double>(samples_) / *opts_.rate_hz;
-          ++samples_;
-          return true;
-        }
-        reader_.reset();
-        stream_.reset();
-        base_line_ += batch_lines_;
-      }
-      if (!nextBatch()) return false;
-    }
-  }
-  std::size_t location() const override { return location_; }
-  bool hasMag() const override { return has_mag_ && !no_mag_; }
+  bool nextRaw(ImuSample& s) override { return reader_.next(s); }
+  std::size_t location() const override { return reader_.line(); }
+  bool hasMag() const override { return reader_.hasMag() && !no_mag_; }
   bool live() const override { return true; }
-  std::size_t badLineCount() const override { return bad_count_; }
-  std::vector<BadLine> badLines() const override { return bad_lines_; }
-  std::vector<InputWarning> headerWarnings() const { return header_warnings_; }
+  std::size_t badLineCount() const override { return reader_.badLineCount(); }
+  std::vector<BadLine> badLines() const override { return reader_.badLines(); }
+  std::vector<InputWarning> headerWarnings() const { return reader_.headerWarnings(); }
 
  private:
-  static constexpr std::size_t kMaxPending = 16 * 1024 * 1024;
-
-  /// Read more bytes into pending_; false at end of input.
-  bool fill() {
-    if (eof_) return false;
-    char buf[65536];
+  /// What is available on `fd`, up to n bytes; 0 at the end of input or once a signal asked the
+  /// live input to end (stopLiveInputOnSignal()).
+  static std::size_t readAvailable(int fd, const std::string& name, char* dst, std::size_t n) {
     for (;;) {
-      if (liveInputSignal() != 0) eof_ = true;
-      if (eof_) return false;
-      const ssize_t n = ::read(fd_, buf, sizeof buf);
-      if (n < 0 && errno == EINTR) continue;
-      if (n < 0) throw IoError(name_, fmt::format("read error: {}", std::strerror(errno)));
-      if (n == 0) {
-        eof_ = true;
-        return false;
-      }
-      pending_.append(buf, static_cast<std::size_t>(n));
-      return true;
+      if (liveInputSignal() != 0) return 0;
+      const ssize_t got = ::read(fd, dst, n);
+      if (got >= 0) return static_cast<std::size_t>(got);
+      if (errno != EINTR) throw IoError(name, fmt::format("read error: {}", std::strerror(errno)));
     }
   }
-
-  static bool skippable(std::string_view line) {
-    for (char c : line) {
-      if (c == ' ' || c == '\t' || c == '\r') continue;
-      return c == '#';
-    }
-    return true;
+  static CsvImuReader readerOf(int fd, const std::string& name, const CsvReadOptions& opts) {
+    return CsvImuReader([fd, name](char* dst, std::size_t n) { return readAvailable(fd, name, dst, n); },
+                        name, opts);
   }
 
-  void readHeader() {
-    // The header is the first line that is neither blank nor a comment.
-    for (;;) {
-      const auto nl = pending_.find('\n');
-      if (nl == std::string::npos) {
-        if (pending_.size() > kMaxPending)
-          throw DataError(name_, base_line_ + 1, 0, {}, "header line too long");
-        if (!fill()) {
-          // no newline at all: let the reader judge what there is (empty file, a lone header, garbage)
-          header_ = pending_;
-          pending_.clear();
-          break;
-        }
-        continue;
-      }
-      std::string line = pending_.substr(0, nl);
-      pending_.erase(0, nl + 1);
-      ++base_line_;
-      if (skippable(line)) continue;
-      header_ = std::move(line);
-      header_line_ = base_line_;
-      break;
-    }
-    if (header_line_ == 0) header_line_ = base_line_ + 1;
-    if (opts_.no_header && !header_.empty()) {
-      // Headerless: the line found is data; the batches get a header naming the fields 1..N.
-      char d = opts_.delimiter;
-      if (d == '\0') {
-        const auto nc = std::count(header_.begin(), header_.end(), ',');
-        const auto ns = std::count(header_.begin(), header_.end(), ';');
-        const auto nt = std::count(header_.begin(), header_.end(), '\t');
-        d = ns > nc && ns >= nt ? ';' : (nt > nc && nt > ns ? '\t' : ',');
-      }
-      const auto n = static_cast<std::size_t>(std::count(header_.begin(), header_.end(), d)) + 1;
-      pending_.insert(0, header_ + "\n");
-      --base_line_;
-      header_.clear();
-      for (std::size_t i = 1; i <= n; ++i)
-        header_ += (i > 1 ? std::string(1, d) : std::string()) + std::to_string(i);
-      batch_opts_.delimiter = d;
-      batch_opts_.no_header = false;
-    }
-    // Validate the header (throws the reader's DataError for a bad or missing header).
-    std::istringstream in(header_.empty() ? std::string() : header_ + "\n");
-    try {
-      CsvImuReader r(in, name_, batch_opts_);
-      has_mag_ = r.hasMag();
-      batch_opts_.delimiter = r.delimiter();
-      header_warnings_ = r.headerWarnings();
-    } catch (const DataError& e) {
-      throw remapError(e);
-    }
-    if (header_.empty()) throw DataError(name_, "empty input: no header (expected a line of column names)");
-  }
-
-  /// Prepare a reader over the next batch of complete lines; false at end of input.
-  bool nextBatch() {
-    for (;;) {
-      const auto nl = pending_.rfind('\n');
-      if (nl != std::string::npos) {
-        startBatch(pending_.substr(0, nl + 1));
-        pending_.erase(0, nl + 1);
-        return true;
-      }
-      if (pending_.size() > kMaxPending)
-        throw DataError(name_, base_line_ + 1, 0, {},
-                        "line longer than 16 MiB without a newline (binary data?)");
-      if (!fill()) {
-        if (pending_.empty()) return false;
-        std::string last;
-        last.swap(pending_);
-        startBatch(std::move(last));  // truncated last line: the reader reports it
-        return true;
-      }
-    }
-  }
-
-  /// Collect the lines the current batch reader skipped, with their line numbers in the whole input.
-  void mergeBadLines() {
-    const std::size_t n = reader_->badLineCount();
-    if (n == merged_) return;
-    const auto& bl = reader_->badLines();
-    for (std::size_t i = merged_; i < n; ++i) {
-      if (i < bl.size() && bad_lines_.size() < CsvImuReader::kMaxListedBadLines)
-        bad_lines_.push_back({mapLine(bl[i].line), bl[i].reason});
-    }
-    bad_count_ += n - merged_;
-    merged_ = n;
-  }
-
-  void startBatch(std::string lines) {
-    merged_ = 0;
-    if (samples_ > 0) batch_opts_.max_leading_bad_lines = 0;  // good lines were seen: noise, not format
-    batch_lines_ = static_cast<std::size_t>(std::count(lines.begin(), lines.end(), '\n'));
-    if (lines.empty() || lines.back() != '\n') ++batch_lines_;
-    std::string text;
-    text.reserve(header_.size() + 1 + lines.size());
-    text.append(header_).append("\n").append(lines);
-    stream_ = std::make_unique<std::istringstream>(std::move(text));
-    reader_ = std::make_unique<CsvImuReader>(*stream_, name_, batch_opts_);
-  }
-
-  /// Line in the batch text (1 = the copied header) → line of the whole input.
-  std::size_t mapLine(std::size_t batch_line) const {
-    if (batch_line <= 1) return header_line_;
-    return base_line_ + (batch_line - 1);
-  }
-
-  DataError remapError(const DataError& e) const {
-    const std::size_t line = e.line() == 0 ? 0 : (reader_ ? mapLine(e.line()) : header_line_);
-    return DataError(name_, line, e.column(), e.column_name(), e.message());
-  }
-
-  CsvReadOptions opts_, batch_opts_;
   int fd_ = STDIN_FILENO;
-  std::string pending_, header_;
-  bool eof_ = false, has_mag_ = false;
-  std::size_t base_line_ = 0, header_line_ = 0, batch_lines_ = 0, location_ = 0;
-  std::uint64_t samples_ = 0;
-  std::unique_ptr<std::istringstream> stream_;
-  std::unique_ptr<CsvImuReader> reader_;
-  std::vector<InputWarning> header_warnings_;
-  std::vector<BadLine> bad_lines_;
-  std::size_t bad_count_ = 0, merged_ = 0;
+  CsvImuReader reader_;
 };
 
 bool hdf5Extension(const std::string& path) {
@@ -926,6 +755,7 @@ class MergedSensorSource final : public MergedSamplesSource {
 /// Long-format CSV: a header with the time column (t, or --columns t=NAME), `sensor` and x,y,z, one
 /// reading per line, `sensor` naming the sensor (gyr, gyro, gyroscope; acc, accel, accelerometer;
 /// mag, magnetometer; case-insensitive). Read whole, split by sensor and merged like separate files.
+/// Lines and fields come from CsvTokenizer; every field read must hold a number (no empty fields).
 class LongFormatSource final : public MergedSamplesSource {
  public:
   LongFormatSource(const std::string& path, const CsvReadOptions& opts) {
@@ -934,119 +764,123 @@ class LongFormatSource final : public MergedSamplesSource {
     if (!in) throw IoError(path, "cannot open for reading");
     std::error_code ec;
     size_ = fs::file_size(path, ec);
-    std::array<std::vector<SensorReading>, 3> streams;
-    std::string line;
-    std::size_t line_no = 0;
-    std::vector<std::string> header;
-    std::size_t col_t = 0, col_s = 0, col_x = 0;
-    char delim = ',';
-    const double tf = toSiFactor(opts.time_unit);
-    const std::array<double, 3> vf{toSiFactor(opts.gyr_unit), toSiFactor(opts.acc_unit),
-                                   toSiFactor(opts.mag_unit)};
-    while (std::getline(in, line)) {
-      ++line_no;
-      if (!line.empty() && line.back() == '\r') line.pop_back();
-      const std::string_view tl = trim(line);
-      if (tl.empty() || tl.front() == '#') continue;
-      if (header.empty()) {
-        delim = opts.delimiter != '\0' ? opts.delimiter : longDelimiter(tl);
-        header = split(tl, delim);
-        col_t = find(header, opts.columns.names[0], path, line_no);
-        col_s = find(header, "sensor", path, line_no);
-        col_x = find(header, "x", path, line_no);
-        for (const char* a : {"y", "z"}) (void)find(header, a, path, line_no);
-        continue;
-      }
-      const std::vector<std::string> f = split(tl, delim);
-      if (f.size() != header.size())
-        throw DataError(
-            path, line_no, 0, {},
-            fmt::format("expected {} fields (as in the header), found {}", header.size(), f.size()));
-      const int k = sensorIndex(lower(f[col_s]));
-      if (k < 0)
-        throw DataError(path, line_no, col_s + 1, header[col_s],
-                        fmt::format("unknown sensor '{}' (gyr, acc or mag)", f[col_s]));
-      SensorReading r;
-      r.t = number(f[col_t], path, line_no, col_t, header) * tf;
-      const std::array<std::size_t, 3> cols{col_x, find(header, "y", path, line_no),
-                                            find(header, "z", path, line_no)};
-      for (std::size_t a = 0; a < 3; ++a)
-        r.v(static_cast<Eigen::Index>(a)) =
-            number(f[cols[a]], path, line_no, cols[a], header) * vf[static_cast<std::size_t>(k)];
-      streams[static_cast<std::size_t>(k)].push_back(r);
-    }
-    if (header.empty()) throw DataError(path, "empty file: no header");
-    if (streams[0].empty() || streams[1].empty())
-      throw DataError(path,
-                      "a long-format file needs gyroscope and accelerometer readings (sensor gyr and acc)");
+    const std::array<std::vector<SensorReading>, 3> streams = readStreams(in, path, opts);
     has_mag_ = !streams[2].empty();
     const std::vector<std::string> names{path + " (gyr)", path + " (acc)", path + " (mag)"};
     samples_ = mergeSensorStreams(streams[0], streams[1], streams[2], names);
   }
 
-  /// True when the header line of `path` names a `sensor` column and x, y, z (long format).
+  /// True when the header line of `path` (within its first 100 lines) names a `sensor` column and
+  /// x, y, z (long format).
   static bool detect(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
-    std::string line;
-    for (int n = 0; n < 100 && std::getline(in, line); ++n) {
-      const std::string_view tl = trim(line);
-      if (tl.empty() || tl.front() == '#') continue;
-      const auto h = split(tl, longDelimiter(tl));
-      const auto has = [&](const char* name) {
-        return std::any_of(h.begin(), h.end(), [&](const std::string& x) { return lower(x) == name; });
-      };
-      return has("sensor") && has("x") && has("y") && has("z");
-    }
-    return false;
+    CsvTokenizer tok(path);
+    CsvLine line;
+    std::vector<std::string_view> fields;
+    if (tok.nextRow(in, line, fields) != CsvTokenizer::Status::Line || line.number > 100) return false;
+    const auto has = [&](std::string_view name) {
+      return std::any_of(fields.begin(), fields.end(), [&](std::string_view f) {
+        return detail::iequals(trimField(f, tok.delimiter()), name);
+      });
+    };
+    return has("sensor") && has("x") && has("y") && has("z");
   }
 
  private:
-  static char longDelimiter(std::string_view l) {
-    const auto nc = std::count(l.begin(), l.end(), ',');
-    const auto ns = std::count(l.begin(), l.end(), ';');
-    const auto nt = std::count(l.begin(), l.end(), '\t');
-    if (ns > nc && ns >= nt) return ';';
-    if (nt > nc && nt > ns) return '\t';
-    return ',';
-  }
-  static std::vector<std::string> split(std::string_view l, char d) {
-    std::vector<std::string> out;
-    std::size_t a = 0;
-    for (;;) {
-      std::size_t b = l.find(d, a);
-      if (b == std::string_view::npos) b = l.size();
-      std::string_view f = trim(l.substr(a, b - a));
-      if (f.size() >= 2 && f.front() == '"' && f.back() == '"') f = f.substr(1, f.size() - 2);
-      out.emplace_back(f);
-      if (b == l.size()) break;
-      a = b + 1;
+  /// Where the columns are, from the header row.
+  struct Layout {
+    std::vector<std::string> header;
+    std::size_t t = 0, sensor = 0;
+    std::array<std::size_t, 3> xyz{};
+  };
+
+  /// Every reading of the file, per sensor (gyr, acc, mag), in SI units.
+  static std::array<std::vector<SensorReading>, 3> readStreams(std::istream& in, const std::string& path,
+                                                               const CsvReadOptions& opts) {
+    CsvTokenizer tok(path, opts.delimiter);
+    CsvLine line;
+    std::vector<std::string_view> fields;
+    if (tok.nextRow(in, line, fields) != CsvTokenizer::Status::Line)
+      throw DataError(path, "empty file: no header");
+    const Layout lay = layout(fields, tok.delimiter(), opts.columns.names[0], path, line.number);
+    const double tf = toSiFactor(opts.time_unit);
+    const std::array<double, 3> vf{toSiFactor(opts.gyr_unit), toSiFactor(opts.acc_unit),
+                                   toSiFactor(opts.mag_unit)};
+    std::array<std::vector<SensorReading>, 3> streams;
+    while (tok.nextRow(in, line, fields) == CsvTokenizer::Status::Line) {
+      for (auto& f : fields) f = trimField(f, tok.delimiter());
+      const Row row{fields, lay, path, line.number};
+      const std::size_t k = row.sensor();
+      SensorReading r;
+      r.t = row.number(lay.t) * tf;
+      for (std::size_t a = 0; a < 3; ++a) r.v(static_cast<Eigen::Index>(a)) = row.number(lay.xyz[a]) * vf[k];
+      streams[k].push_back(r);
     }
-    return out;
+    if (streams[0].empty() || streams[1].empty())
+      throw DataError(path,
+                      "a long-format file needs gyroscope and accelerometer readings (sensor gyr and acc)");
+    return streams;
   }
+
+  static Layout layout(const std::vector<std::string_view>& fields, char delim, const std::string& time_name,
+                       const std::string& path, std::size_t line) {
+    Layout lay;
+    for (const std::string_view f : fields) lay.header.emplace_back(trimField(f, delim));
+    lay.t = find(lay.header, time_name, path, line);
+    lay.sensor = find(lay.header, "sensor", path, line);
+    lay.xyz = {find(lay.header, "x", path, line), find(lay.header, "y", path, line),
+               find(lay.header, "z", path, line)};
+    return lay;
+  }
+
   static std::size_t find(const std::vector<std::string>& h, const std::string& name, const std::string& path,
                           std::size_t line) {
     for (std::size_t i = 0; i < h.size(); ++i)
       if (h[i] == name) return i;
     for (std::size_t i = 0; i < h.size(); ++i)
-      if (lower(h[i]) == lower(name)) return i;
+      if (detail::iequals(h[i], name)) return i;
     throw DataError(path, line, 0, {},
                     fmt::format("long-format header (t,sensor,x,y,z) has no column '{}'", name));
   }
+
+  /// One data row (fields trimmed), with what its error messages name.
+  struct Row {
+    const std::vector<std::string_view>& f;
+    const Layout& lay;
+    const std::string& path;
+    std::size_t line;
+
+    /// The sensor of the row (0 gyr, 1 acc, 2 mag); checks the field count first.
+    [[nodiscard]] std::size_t sensor() const {
+      if (f.size() != lay.header.size())
+        throw DataError(
+            path, line, 0, {},
+            fmt::format("expected {} fields (as in the header), found {}", lay.header.size(), f.size()));
+      const int k = sensorIndex(detail::lower(f[lay.sensor]));
+      if (k < 0)
+        throw DataError(path, line, lay.sensor + 1, lay.header[lay.sensor],
+                        fmt::format("unknown sensor '{}' (gyr, acc or mag)", f[lay.sensor]));
+      return static_cast<std::size_t>(k);
+    }
+    /// The number in column `col`.
+    [[nodiscard]] double number(std::size_t col) const {
+      const std::string_view s = f[col];
+      double v = 0;
+      const char* b = s.data();
+      if (!s.empty() && s.front() == '+') ++b;
+      const auto r = std::from_chars(b, s.data() + s.size(), v);
+      if (s.empty() || r.ec != std::errc() || r.ptr != s.data() + s.size())
+        throw DataError(path, line, col + 1, lay.header[col],
+                        fmt::format("expected a number, found '{}'", s));
+      return v;
+    }
+  };
+
   static int sensorIndex(const std::string& s) {
     if (s == "gyr" || s == "gyro" || s == "gyroscope" || s == "g") return 0;
     if (s == "acc" || s == "accel" || s == "accelerometer" || s == "a") return 1;
     if (s == "mag" || s == "magnetometer" || s == "magn" || s == "m") return 2;
     return -1;
-  }
-  static double number(const std::string& f, const std::string& path, std::size_t line, std::size_t col,
-                       const std::vector<std::string>& h) {
-    double v = 0;
-    const char* b = f.data();
-    if (!f.empty() && f.front() == '+') ++b;
-    const auto r = std::from_chars(b, f.data() + f.size(), v);
-    if (f.empty() || r.ec != std::errc() || r.ptr != f.data() + f.size())
-      throw DataError(path, line, col + 1, h[col], fmt::format("expected a number, found '{}'", f));
-    return v;
   }
 };
 

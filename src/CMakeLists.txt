@@ -4,7 +4,11 @@ add_library(orient SHARED
   ekf21.cpp
   ekf21_avx2.cpp
   simulate.cpp
+  units.cpp
+  csv_tokenizer.cpp
   io_csv.cpp
+  csv_plausibility.cpp
+  orientation_io.cpp
   io_merge.cpp
   io_hdf5.cpp
   io_broad_isolated.cpp

@@ -3,7 +3,7 @@
 
 #include <string>
 
-#include "orient/io.hpp"
+#include "orient/broad.hpp"
 
 namespace orient::detail {
 

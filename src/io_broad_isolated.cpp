@@ -26,7 +26,7 @@
 #include <type_traits>
 
 #include "broad_detail.hpp"
-#include "orient/io.hpp"
+#include "orient/broad.hpp"
 
 #if defined(__linux__)
 #include <fcntl.h>

@@ -6,9 +6,10 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <optional>
 
 #include "broad_detail.hpp"
-#include "orient/io.hpp"
+#include "orient/broad.hpp"
 
 namespace orient {
 

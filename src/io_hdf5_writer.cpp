@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <mutex>
 
-#include "orient/io.hpp"
+#include "orient/writers.hpp"
 
 namespace orient {
 

@@ -2,7 +2,8 @@
 #include <cmath>
 #include <limits>
 
-#include "orient/io.hpp"
+#include "orient/errors.hpp"
+#include "orient/sample.hpp"
 
 namespace orient {
 

@@ -12,7 +12,8 @@
 #include <system_error>
 #include <type_traits>
 
-#include "orient/io.hpp"
+#include "orient/errors.hpp"
+#include "text_detail.hpp"
 
 namespace orient {
 
@@ -180,17 +181,8 @@ std::vector<ParamInfoT<MahonyParams>> makeMahonyTable() {
 #undef ORIENT_PARAM_NAN
 #undef ORIENT_PARAM_B
 
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
-  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.remove_suffix(1);
-  return s;
-}
-
-std::string lower(std::string_view s) {
-  std::string r(s);
-  for (char& c : r) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return r;
-}
+using detail::lower;
+using detail::trim;
 
 /// Shortest round-trip text of a double ("nan", "inf", "-inf" for non-finite values).
 std::string formatDouble(double v) {

@@ -1,7 +1,7 @@
 // orient — evaluation of orientation filters against a reference: run a chosen filter (Ekf21,
 // Madgwick, Mahony) on a BROAD trial, score it with the BROAD metrics (metrics.hpp), evaluate a
 // whole BROAD-layout folder per trial and per group of its trials.json, and compare an orientation
-// CSV against a reference (a BROAD file or another orientation CSV).
+// series against a reference (both read by orientation_io.hpp).
 //
 // Frames: every quaternion here is sensor-to-earth in ENU, Hamilton [w x y z] at the boundaries.
 // Error series and RMSEs are in degrees, time in s.
@@ -17,12 +17,14 @@
 #include <string_view>
 #include <vector>
 
+#include "orient/broad.hpp"
 #include "orient/ekf21.hpp"
+#include "orient/errors.hpp"
 #include "orient/export.hpp"
-#include "orient/io.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
 #include "orient/metrics.hpp"
+#include "orient/orientation_io.hpp"
 #include "orient/paper21.hpp"
 
 namespace orient {
@@ -135,23 +137,6 @@ ORIENT_API void writeEvaluationCsv(const DatasetEvaluation& eval, std::ostream& 
 ORIENT_API void writeErrorSeriesCsv(const TrialEvaluation& trial, std::ostream& out);
 
 // ---- comparing orientation files ---------------------------------------------------------------
-
-/// An orientation time series read from a CSV file.
-struct ORIENT_API OrientationSeries {
-  std::vector<double> t;           ///< time stamps [s]; empty when the file has no `t` column
-  std::vector<Quat<double>> q;     ///< q_enu_body per row (NaN rows kept as NaN)
-  std::vector<std::uint8_t> mask;  ///< rows to score; empty = all
-};
-
-/// Read orientations from a CSV: a header row, then one row per sample. Columns, matched
-/// case-insensitively: `qw,qx,qy,qz` (or `w,x,y,z`), otherwise `roll_deg,pitch_deg,yaw_deg` (or
-/// `roll,pitch,yaw`, degrees; ZYX). An optional `t` column gives time (s), an optional `movement`
-/// column a score mask. Delimiter ',' ';' or tab. Throws IoError / DataError.
-[[nodiscard]] ORIENT_API OrientationSeries readOrientationCsv(const std::string& path);
-
-/// Read a reference: a BROAD .hdf5 file (opt_quat, movement, t = i / sampling_rate) or an
-/// orientation CSV (readOrientationCsv()).
-[[nodiscard]] ORIENT_API OrientationSeries readReference(const std::string& path);
 
 /// Errors of `estimate` against `reference`, paired by row when both have the same length,
 /// otherwise by nearest time stamp (both need `t`; estimate rows outside the reference's time span
