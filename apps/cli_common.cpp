@@ -892,6 +892,42 @@ bool hasHdf5Signature(const std::string& path) {
   return f.gcount() == 8 && std::memcmp(b, kSig, 8) == 0;
 }
 
+namespace {
+
+/// CSV on standard input; its header findings are added to `findings`.
+std::unique_ptr<SampleSource> openStdin(const CsvReadOptions& csv, std::vector<InputWarning>& findings) {
+  auto s = std::make_unique<StdinCsvSource>(csv);
+  for (auto& w : s->headerWarnings()) findings.push_back(std::move(w));
+  return s;
+}
+
+/// A named input: a FIFO or device read once as a live stream, a BROAD HDF5 file, a long-format
+/// CSV or an IMU CSV (whose header findings are added to `findings`).
+std::unique_ptr<SampleSource> openPath(const std::string& path, const CsvReadOptions& csv,
+                                       const InputOptions& o, std::vector<InputWarning>& findings) {
+  std::error_code ec;
+  const auto st = fs::status(path, ec);
+  if (!fs::exists(st)) throw IoError(path, "no such file");
+  if (fs::is_directory(st)) throw IoError(path, "is a directory, expected a file");
+  if (!fs::is_regular_file(st)) {  // FIFO, <(...), a device: read once, as a live stream
+    if (hdf5Extension(path)) throw IoError(path, "HDF5 input must be a regular file (not a pipe)");
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) throw IoError(path, fmt::format("cannot open: {}", std::strerror(errno)));
+    return std::make_unique<StdinCsvSource>(csv, fd, path);
+  }
+  if (hdf5Extension(path) || hasHdf5Signature(path)) {
+    if (o.rate_hz > 0 || !o.columns.empty())
+      warn("--rate / --columns / unit options do not apply to HDF5 input (BROAD layout, SI units)");
+    return std::make_unique<Hdf5Source>(path);
+  }
+  if (LongFormatSource::detect(path)) return std::make_unique<LongFormatSource>(path, csv);
+  auto s = std::make_unique<CsvFileSource>(path, csv);
+  for (auto& w : s->headerWarnings()) findings.push_back(std::move(w));
+  return s;
+}
+
+}  // namespace
+
 std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOptions& o) {
   CsvReadOptions csv = toCsvOptions(o);
   if (o.on_bad_line.empty() && path == "-") csv.on_bad_line = BadLinePolicy::Skip;
@@ -902,33 +938,8 @@ std::unique_ptr<SampleSource> openSource(const std::string& path, const InputOpt
         {"reflection", fmt::format("--remap {} is a reflection (determinant -1): the remapped axes are "
                                    "left-handed, which no mounting gives; flip the sign of one axis",
                                    o.remap)});
-  std::unique_ptr<SampleSource> src;
-  if (path == "-") {
-    auto s = std::make_unique<StdinCsvSource>(csv);
-    for (auto& w : s->headerWarnings()) header_findings.push_back(std::move(w));
-    src = std::move(s);
-  } else {
-    std::error_code ec;
-    const auto st = fs::status(path, ec);
-    if (!fs::exists(st)) throw IoError(path, "no such file");
-    if (fs::is_directory(st)) throw IoError(path, "is a directory, expected a file");
-    if (!fs::is_regular_file(st)) {  // FIFO, <(...), a device: read once, as a live stream
-      if (hdf5Extension(path)) throw IoError(path, "HDF5 input must be a regular file (not a pipe)");
-      const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-      if (fd < 0) throw IoError(path, fmt::format("cannot open: {}", std::strerror(errno)));
-      src = std::make_unique<StdinCsvSource>(csv, fd, path);
-    } else if (hdf5Extension(path) || hasHdf5Signature(path)) {
-      if (o.rate_hz > 0 || !o.columns.empty())
-        warn("--rate / --columns / unit options do not apply to HDF5 input (BROAD layout, SI units)");
-      src = std::make_unique<Hdf5Source>(path);
-    } else if (LongFormatSource::detect(path)) {
-      src = std::make_unique<LongFormatSource>(path, csv);
-    } else {
-      auto s = std::make_unique<CsvFileSource>(path, csv);
-      for (auto& w : s->headerWarnings()) header_findings.push_back(std::move(w));
-      src = std::move(s);
-    }
-  }
+  std::unique_ptr<SampleSource> src =
+      path == "-" ? openStdin(csv, header_findings) : openPath(path, csv, o, header_findings);
   src->remap_ = remap;
   src->no_mag_ = o.no_mag;
   src->strict_ = o.strict;

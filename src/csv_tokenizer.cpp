@@ -62,10 +62,12 @@ CsvTokenizer::Status CsvTokenizer::nextLine(CsvLine& line) {
     stop = static_cast<std::size_t>(static_cast<const char*>(nl) - buf_.data());
   } else {
     scan_ = end_;
-    if (!eof_ && end_ - begin_ >= max_line_)
-      throw DataError(
-          name_, line_no_ + 1, 0, {},
-          "line longer than " + std::to_string(max_line_) + " bytes without a newline (binary data?)");
+  }
+  if (stop - begin_ >= max_line_)  // the same limit whether the line came whole or in pieces
+    throw DataError(
+        name_, line_no_ + 1, 0, {},
+        "line longer than " + std::to_string(max_line_) + " bytes without a newline (binary data?)");
+  if (!terminated) {
     if (!eof_) return Status::NeedInput;
     if (begin_ == end_) return Status::End;
   }

@@ -61,18 +61,15 @@ std::string jsonString(const std::string& s) {
 constexpr double kPow10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
                              1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
 
-/// `v` with `n` significant digits exactly as std::to_chars(chars_format::general, n) writes it (printf
-/// %.ng: fixed or scientific by the exponent, trailing zeros removed), for n <= 12, from one correctly
-/// rounded scaling and an integer print — several times faster than the general algorithm. Returns
-/// nullptr when it cannot decide (zero, very large or small magnitudes, non-finite, and a scaled value
-/// within 1e-3 of a rounding tie, where the scaling's error of at most 1.1e-4 could flip the last
-/// digit); the caller then uses std::to_chars.
-char* fastGeneral(double v, int n, char* out) {
-  if (n < 1 || n > 12 || !std::isfinite(v) || v == 0.0) return nullptr;
+/// The `n` significant decimal digits of |v| (n <= 12) into d[0..n) and its decimal exponent `e`
+/// (|v| ≈ d.ddd… · 10^e), from one correctly rounded scaling; false when that cannot decide (see
+/// fastGeneral()).
+bool significantDigits(double v, int n, char* d, int& e) {
+  if (n < 1 || n > 12 || !std::isfinite(v) || v == 0.0) return false;
   const double a = std::fabs(v);
   // decimal exponent from the binary one: floor(e2 · log10 2) is e or e - 1 for a in [10^e, 10^(e+1))
   const int e2 = static_cast<int>((std::bit_cast<std::uint64_t>(a) >> 52) & 0x7ff) - 1023;
-  int e = (e2 * 78913) >> 18;
+  e = (e2 * 78913) >> 18;
   const auto scaled = [&](int ee) {
     const int k = n - 1 - ee;
     if (k > 22 || k < -22) return -1.0;
@@ -80,42 +77,47 @@ char* fastGeneral(double v, int n, char* out) {
   };
   double s = scaled(e);
   if (s >= kPow10[n]) s = scaled(++e);
-  if (s < kPow10[n - 1] || s >= kPow10[n]) return nullptr;  // out of the table's range
+  if (s < kPow10[n - 1] || s >= kPow10[n]) return false;  // out of the table's range
   const double fl = std::floor(s);
   const double frac = s - fl;
-  if (std::fabs(frac - 0.5) < 1e-3) return nullptr;
+  if (std::fabs(frac - 0.5) < 1e-3) return false;
   auto m = static_cast<std::uint64_t>(fl) + (frac > 0.5 ? 1u : 0u);
   if (m == static_cast<std::uint64_t>(kPow10[n])) {  // 9.99… rounded up to 10.0…
     m /= 10;
     ++e;
   }
-  char d[16];
   for (int i = n - 1; i >= 0; --i) {
     d[i] = static_cast<char>('0' + m % 10);
     m /= 10;
   }
-  int last = n - 1;  // last digit kept (trailing zeros go)
-  char* p = out;
-  if (v < 0) *p++ = '-';
-  if (e >= -4 && e < n) {  // fixed
-    if (e >= 0) {
-      const int int_digits = e + 1;
-      while (last >= int_digits && d[last] == '0') --last;
-      for (int i = 0; i < int_digits; ++i) *p++ = d[i];
-      if (last >= int_digits) {
-        *p++ = '.';
-        for (int i = int_digits; i <= last; ++i) *p++ = d[i];
-      }
-    } else {
-      while (last > 0 && d[last] == '0') --last;
-      *p++ = '0';
+  return true;
+}
+
+/// d[0..n) with decimal exponent e (-4 <= e < n) in fixed notation, trailing zeros removed.
+char* writeFixed(const char* d, int n, int e, char* p) {
+  int last = n - 1;  // last digit kept
+  if (e >= 0) {
+    const int int_digits = e + 1;
+    while (last >= int_digits && d[last] == '0') --last;
+    for (int i = 0; i < int_digits; ++i) *p++ = d[i];
+    if (last >= int_digits) {
       *p++ = '.';
-      for (int i = 0; i < -e - 1; ++i) *p++ = '0';
-      for (int i = 0; i <= last; ++i) *p++ = d[i];
+      for (int i = int_digits; i <= last; ++i) *p++ = d[i];
     }
     return p;
   }
-  while (last > 0 && d[last] == '0') --last;  // scientific
+  while (last > 0 && d[last] == '0') --last;
+  *p++ = '0';
+  *p++ = '.';
+  for (int i = 0; i < -e - 1; ++i) *p++ = '0';
+  for (int i = 0; i <= last; ++i) *p++ = d[i];
+  return p;
+}
+
+/// d[0..n) with decimal exponent e in scientific notation (d.ddde±XX), trailing zeros removed.
+char* writeScientific(const char* d, int n, int e, char* p) {
+  int last = n - 1;
+  while (last > 0 && d[last] == '0') --last;
   *p++ = d[0];
   if (last > 0) {
     *p++ = '.';
@@ -128,6 +130,21 @@ char* fastGeneral(double v, int n, char* out) {
   *p++ = static_cast<char>('0' + (x / 10) % 10);
   *p++ = static_cast<char>('0' + x % 10);
   return p;
+}
+
+/// `v` with `n` significant digits exactly as std::to_chars(chars_format::general, n) writes it (printf
+/// %.ng: fixed or scientific by the exponent, trailing zeros removed), for n <= 12, from one correctly
+/// rounded scaling and an integer print — several times faster than the general algorithm. Returns
+/// nullptr when it cannot decide (zero, very large or small magnitudes, non-finite, and a scaled value
+/// within 1e-3 of a rounding tie, where the scaling's error of at most 1.1e-4 could flip the last
+/// digit); the caller then uses std::to_chars.
+char* fastGeneral(double v, int n, char* out) {
+  char d[16];
+  int e = 0;
+  if (!significantDigits(v, n, d, e)) return nullptr;
+  char* p = out;
+  if (v < 0) *p++ = '-';
+  return e >= -4 && e < n ? writeFixed(d, n, e, p) : writeScientific(d, n, e, p);
 }
 
 }  // namespace

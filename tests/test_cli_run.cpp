@@ -408,6 +408,37 @@ TEST(CliRunInput, ProcessSubstitutionAndFifoAreReadOnce) {
   EXPECT_EQ(r.out, sim9Full());
 }
 
+TEST(CliRunInput, StdinCutAnywhereGivesTheOutputOfTheFile) {
+  // CRLF line ends, a comment and a blank line; the pipe delivers pieces cut inside the header,
+  // inside numbers, between '\r' and '\n' and across the reader's read size, one after another
+  std::string text = "# written by a test\r\n";
+  int n = 0;
+  for (const std::string& l : lines(slurp(sim9()))) {
+    text += l + "\r\n";
+    if (++n == 10) text += "\r\n";
+  }
+  const fs::path f = tmpDir() / "crlf.csv";
+  writeFile(f, text);
+  const Result file = run("run " + q(f) + " -q");
+  ASSERT_EQ(file.rc, 0) << file.err;
+  ASSERT_GT(lines(file.out).size(), 900u);
+  std::vector<std::size_t> cuts{1, 7, 30, text.find('\r', 40) + 1, 4096, 4103, 65536 + 3, 65536 + 4099};
+  for (std::size_t c = 70000; c < text.size(); c += 9973) cuts.push_back(c);
+  cuts.push_back(text.size());
+  std::string feeder = "{ ";
+  std::size_t from = 0;
+  for (std::size_t k = 0; k < cuts.size(); ++k) {
+    const fs::path piece = tmpDir() / ("piece" + std::to_string(k));
+    writeFile(piece, text.substr(from, cuts[k] - from));
+    from = cuts[k];
+    feeder += "cat " + q(piece) + "; sleep 0.02; ";
+  }
+  feeder += "}";
+  const Result piped = run("run - -q < <(" + feeder + ")");
+  ASSERT_EQ(piped.rc, 0) << piped.err;
+  EXPECT_EQ(piped.out, file.out);
+}
+
 // ---- live output to a named file, interrupted -----------------------------------------------------------
 
 TEST(CliRunLive, NamedFileGrowsAsRowsArriveAndSigintKeepsThemWithTheSummary) {
