@@ -4,6 +4,7 @@ add_library(orient SHARED
   ekf21.cpp
   ekf21_avx2.cpp
   simulate.cpp
+  errors.cpp
   units.cpp
   csv_tokenizer.cpp
   io_csv.cpp
