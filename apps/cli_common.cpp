@@ -146,6 +146,7 @@ void addFilterOptions(CLI::App& app, FilterOptions& o) {
       ->default_str("ekf21")
       ->check(CLI::IsMember({"ekf21", "madgwick", "mahony"}, CLI::ignore_case))
       ->group("Filter");
+  addPresetOption(app, o);
   app.add_option("--params", o.params_file,
                  "Parameter file: a JSON object {\"name\": value, ...} (see `orient params --plain`)")
       ->group("Filter");
@@ -161,6 +162,14 @@ void addFilterOptions(CLI::App& app, FilterOptions& o) {
       ->group("Filter");
 }
 
+void addPresetOption(CLI::App& app, FilterOptions& o) {
+  app.add_option("--preset", o.preset,
+                 "Start the ekf21 parameters from a preset: default, or paper (the filter as published: "
+                 "model paper21, every addition beyond the paper off; `orient params --preset paper`)")
+      ->check(CLI::IsMember(presetNames(), CLI::ignore_case))
+      ->group("Filter");
+}
+
 FilterConfig resolveFilter(const FilterOptions& o) {
   FilterConfig c;
   c.kind = parseFilterKind(o.filter);
@@ -168,9 +177,12 @@ FilterConfig resolveFilter(const FilterOptions& o) {
     if (!o.params_file.empty()) applyParamsJson(params, o.params_file);
     for (const auto& s : o.sets) applyParamAssignment(params, s);
   };
+  if (!o.preset.empty() && c.kind != FilterKind::Ekf21)
+    throw UsageError("--preset applies to --filter ekf21 (madgwick and mahony have no presets)");
   switch (c.kind) {
     case FilterKind::Ekf21:
-      if (!o.params_file.empty()) applyParamsJson(c.ekf21, o.params_file);
+      if (!o.preset.empty()) applyPreset(c.ekf21, c.paper21, o.preset);
+      if (!o.params_file.empty()) applyParamsJson(c.ekf21, c.paper21, o.params_file);
       for (const auto& s : o.sets) applyFilterAssignment(c.ekf21, c.paper21, s);
       break;
     case FilterKind::Madgwick:

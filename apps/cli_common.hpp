@@ -73,12 +73,14 @@ using orient::FilterKind;  // one filter-selection type, shared with the library
 /// Options as given on the command line (filled by CLI11).
 struct FilterOptions {
   std::string filter = "ekf21";
+  std::string preset;  ///< "" = the defaults; else a name of presetNames() (ekf21 only)
   std::string params_file;
   std::vector<std::string> sets;
   std::string frame;  ///< "" = the params' frame (ENU by default)
   std::string q0;     ///< "" = initialise from the data
 };
-/// Adds --filter, --params, --set, --frame, --q0.
+/// Adds --filter, --preset, --params, --set, --frame, --q0.
+void addPresetOption(CLI::App& app, FilterOptions& o);
 void addFilterOptions(CLI::App& app, FilterOptions& o);
 
 /// Resolved filter configuration.
@@ -91,7 +93,8 @@ struct FilterConfig {
   Frame frame = Frame::ENU;
   std::optional<Quat<double>> q0;  ///< sensor-to-earth in `frame`
 };
-/// Apply --params (file first), then every --set in order, then --frame. Throws UsageError / IoError.
+/// Apply --preset, then --params (file), then every --set in order, then --frame. Throws UsageError /
+/// IoError.
 FilterConfig resolveFilter(const FilterOptions& o);
 /// --smooth: the compact ekf21 only (UsageError otherwise).
 void checkSmoothable(const FilterConfig& c);

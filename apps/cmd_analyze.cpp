@@ -22,6 +22,7 @@ void addRecordingOptions(CLI::App& sub, RecordingOptions& o, bool with_q0) {
   sub.add_option("input", o.input, "IMU input: CSV file, '-' for CSV on stdin, or a BROAD .hdf5 trial")
       ->required();
   addInputOptions(sub, o.in);
+  addPresetOption(sub, o.filter);
   sub.add_option("--params", o.filter.params_file,
                  "Ekf21 parameter file: a JSON object {\"name\": value, ...} (see `orient params --plain`)")
       ->group("Filter");

@@ -186,7 +186,7 @@ void registerEval(CLI::App& app) {
   sub->add_option("--dataset", o->dataset,
                   "BROAD-layout folder (trials.json + <trial>.hdf5): run the filter on every trial present");
   addFilterOptions(*sub, o->filter);
-  for (const char* name : {"--filter", "--params", "--set", "--frame"})
+  for (const char* name : {"--filter", "--preset", "--params", "--set", "--frame"})
     o->dataset_only.push_back(sub->get_option(name));
   o->dataset_only.push_back(sub->add_option("--trials", o->trials,
                                             "Only trials whose name starts with one of these (e.g. 29 31_)"));

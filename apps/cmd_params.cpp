@@ -20,7 +20,7 @@ void paramsCommand(const ParamsOptions& o) {
   std::string js;
   switch (c.kind) {
     case FilterKind::Ekf21:
-      js = o.plain ? paramsToJson(c.ekf21) : paramsToAnnotatedJson(c.ekf21);
+      js = o.plain ? paramsToJson(c.ekf21, c.paper21) : paramsToAnnotatedJson(c.ekf21, c.paper21);
       break;
     case FilterKind::Madgwick:
       js = o.plain ? paramsToJson(c.madgwick) : paramsToAnnotatedJson(c.madgwick);
@@ -45,6 +45,7 @@ void registerParams(CLI::App& app) {
   sub->add_option("--filter", o->filter.filter, "Filter: ekf21, madgwick or mahony")
       ->default_str("ekf21")
       ->check(CLI::IsMember({"ekf21", "madgwick", "mahony"}, CLI::ignore_case));
+  addPresetOption(*sub, o->filter);
   sub->add_option("--params", o->filter.params_file,
                   "Start from this parameter file instead of the defaults");
   sub->add_option("--set", o->filter.sets, "Set a parameter, name=value (repeatable)")

@@ -328,12 +328,59 @@ void setParamImpl(P& p, std::string_view name, std::string_view value) {
 }
 
 template <typename P>
-std::string toJsonImpl(const P& p) {
+nlohmann::ordered_json plainObject(const P& p) {
   nlohmann::ordered_json j = nlohmann::ordered_json::object();
   for (const auto& info : paramTable<P>()) j[info.name] = valueJson(info, p);
+  return j;
+}
+
+std::string dumpObject(const nlohmann::ordered_json& j) {
   std::string out = j.dump(2);
   out.push_back('\n');
   return out;
+}
+
+template <typename P>
+std::string toJsonImpl(const P& p) {
+  return dumpObject(plainObject(p));
+}
+
+template <typename P>
+nlohmann::ordered_json annotatedObject(const P& p) {
+  nlohmann::ordered_json j = nlohmann::ordered_json::object();
+  for (const auto& info : paramTable<P>()) {
+    nlohmann::ordered_json e = nlohmann::ordered_json::object();
+    e["value"] = valueJson(info, p);
+    e["unit"] = info.unit;
+    e["description"] = info.description;
+    if (info.kind == ParamKind::Double) {
+      e["min"] = std::isfinite(info.min) ? nlohmann::ordered_json(info.min) : nlohmann::ordered_json(nullptr);
+      e["max"] = std::isfinite(info.max) ? nlohmann::ordered_json(info.max) : nlohmann::ordered_json(nullptr);
+      if (info.nan_allowed) e["nan_means"] = "estimate";
+    } else if (info.kind == ParamKind::Bool) {
+      e["type"] = "bool";
+    } else if (info.kind == ParamKind::Model) {
+      e["type"] = "model";
+      e["choices"] = {"compact", "paper21"};
+    } else {
+      e["type"] = "frame";
+      e["choices"] = {"enu", "ned"};
+    }
+    j[info.name] = std::move(e);
+  }
+  return j;
+}
+
+/// The Ekf21 family's object: the Ekf21Params fields, then the p21_* fields when the model is paper21
+/// (they have no effect on the compact model).
+template <typename Fn>
+nlohmann::ordered_json familyObject(const Ekf21Params& p, const Paper21Params& p21, Fn object) {
+  nlohmann::ordered_json j = object(p);
+  if (p.model == Ekf21Model::Paper21) {
+    const nlohmann::ordered_json extra = object(p21);
+    for (const auto& [key, value] : extra.items()) j[key] = value;
+  }
+  return j;
 }
 
 }  // namespace
@@ -498,14 +545,22 @@ void applyParamsJsonText(P& p, std::string_view json_text, std::string_view disp
   p = result;
 }
 
-template <typename P>
-void applyParamsJson(P& p, const std::string& path) {
+namespace {
+
+std::string readParamsFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path, "cannot open parameter file");
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) throw IoError(path, "read failed");
-  applyParamsJsonText(p, ss.str(), path);
+  return ss.str();
+}
+
+}  // namespace
+
+template <typename P>
+void applyParamsJson(P& p, const std::string& path) {
+  applyParamsJsonText(p, readParamsFile(path), path);
 }
 
 template <typename P>
@@ -522,30 +577,79 @@ std::string paramsToJson(const Paper21Params& p) { return toJsonImpl(p); }
 
 template <typename P>
 std::string paramsToAnnotatedJson(const P& p) {
-  nlohmann::ordered_json j = nlohmann::ordered_json::object();
-  for (const auto& info : paramTable<P>()) {
-    nlohmann::ordered_json e = nlohmann::ordered_json::object();
-    e["value"] = valueJson(info, p);
-    e["unit"] = info.unit;
-    e["description"] = info.description;
-    if (info.kind == ParamKind::Double) {
-      e["min"] = std::isfinite(info.min) ? nlohmann::ordered_json(info.min) : nlohmann::ordered_json(nullptr);
-      e["max"] = std::isfinite(info.max) ? nlohmann::ordered_json(info.max) : nlohmann::ordered_json(nullptr);
-      if (info.nan_allowed) e["nan_means"] = "estimate";
-    } else if (info.kind == ParamKind::Bool) {
-      e["type"] = "bool";
-    } else if (info.kind == ParamKind::Model) {
-      e["type"] = "model";
-      e["choices"] = {"compact", "paper21"};
-    } else {
-      e["type"] = "frame";
-      e["choices"] = {"enu", "ned"};
-    }
-    j[info.name] = std::move(e);
+  return dumpObject(annotatedObject(p));
+}
+
+std::string paramsToJson(const Ekf21Params& p, const Paper21Params& p21) {
+  return dumpObject(familyObject(p, p21, [](const auto& x) { return plainObject(x); }));
+}
+
+std::string paramsToAnnotatedJson(const Ekf21Params& p, const Paper21Params& p21) {
+  return dumpObject(familyObject(p, p21, [](const auto& x) { return annotatedObject(x); }));
+}
+
+void applyParamsJsonText(Ekf21Params& p, Paper21Params& p21, std::string_view json_text,
+                         std::string_view display_name) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(json_text.begin(), json_text.end());
+  } catch (const nlohmann::json::exception& e) {
+    std::string msg(display_name);
+    msg.append(": not valid JSON: ").append(e.what());
+    throw UsageError(msg);
   }
-  std::string out = j.dump(2);
-  out.push_back('\n');
-  return out;
+  if (!j.is_object()) {
+    std::string msg(display_name);
+    msg.append(": expected a JSON object {\"name\": value, ...}");
+    throw UsageError(msg);
+  }
+  nlohmann::json own = nlohmann::json::object();
+  nlohmann::json paper = nlohmann::json::object();
+  for (const auto& [key, value] : j.items()) (key.starts_with("p21_") ? paper : own)[key] = value;
+  Ekf21Params p_new = p;
+  Paper21Params p21_new = p21;
+  applyParamsJsonText(p_new, own.dump(), display_name);
+  applyParamsJsonText(p21_new, paper.dump(), display_name);
+  p = p_new;
+  p21 = p21_new;
+}
+
+void applyParamsJson(Ekf21Params& p, Paper21Params& p21, const std::string& path) {
+  applyParamsJsonText(p, p21, readParamsFile(path), path);
+}
+
+const std::vector<std::string>& presetNames() {
+  static const std::vector<std::string> names = {"default", "paper"};
+  return names;
+}
+
+void applyPreset(Ekf21Params& p, Paper21Params& p21, std::string_view name) {
+  const std::string n = lower(trim(name));
+  if (n == "default") {
+    p = Ekf21Params();
+    p21 = Paper21Params();
+    return;
+  }
+  if (n != "paper") {
+    std::string msg = "unknown preset '";
+    msg.append(name).append("'; presets: default, paper");
+    throw UsageError(msg);
+  }
+  p = Ekf21Params();
+  p21 = Paper21Params();
+  // The model and the two-step update of the paper.
+  p.model = Ekf21Model::Paper21;
+  p.covariance_inflation = true;
+  // Every addition beyond the paper off: the magnetometer corrects tilt too (eq. 28 as written), no
+  // output latency prediction, raw accelerometer samples, no zero-rate updates, no magnetometer
+  // rejection (and so no field re-referencing), no heading or tilt re-acquisition.
+  p.mag_heading_only = false;
+  p.gyr_latency = 0.0;
+  p.acc_lowpass_tau = 0.0;
+  p.rest_detection = false;
+  p.mag_rejection = false;
+  p.heading_reset_deg = 0.0;
+  p.tilt_reset_deg = 0.0;
 }
 
 #define ORIENT_INSTANTIATE(P)                                                   \

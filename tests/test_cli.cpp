@@ -17,6 +17,7 @@
 
 #include "orient/ekf21.hpp"
 #include "orient/madgwick.hpp"
+#include "orient/paper21.hpp"
 #include "orient/rotation.hpp"
 
 namespace fs = std::filesystem;
@@ -569,6 +570,43 @@ TEST(CliParams, ParamsCommand) {
   EXPECT_TRUE(run("run -q --params " + q(pf) + " " + q(sim9())).out == run("run -q " + q(sim9())).out);
   const auto m = nlohmann::json::parse(run("params --plain --filter madgwick").out);
   EXPECT_EQ(m["beta"].get<double>(), orient::MadgwickParams{}.beta);
+}
+
+TEST(CliParams, PaperPresetListsTheFilterAsPublished) {
+  Result r = run("params --preset paper --plain");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto p = nlohmann::json::parse(r.out);
+  EXPECT_EQ(p["model"].get<std::string>(), "paper21");
+  EXPECT_TRUE(p["covariance_inflation"].get<bool>());
+  for (const char* off : {"mag_heading_only", "rest_detection", "mag_rejection"})
+    EXPECT_FALSE(p[off].get<bool>()) << off;
+  for (const char* zero : {"gyr_latency", "acc_lowpass_tau", "heading_reset_deg", "tilt_reset_deg"})
+    EXPECT_EQ(p[zero].get<double>(), 0.0) << zero;
+  // the model's own parameters are listed with it, and the listing reads back as it is
+  EXPECT_EQ(p["p21_acc_noise"].get<double>(), orient::Paper21Params{}.p21_acc_noise);
+  const fs::path pf = tmpDir() / "paper.json";
+  writeFile(pf, r.out);
+  r = run("params --plain --params " + q(pf) + " --set p21_acc_noise=0.25");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto back = nlohmann::json::parse(r.out);
+  EXPECT_EQ(back["p21_acc_noise"].get<double>(), 0.25);
+  EXPECT_EQ(back["model"].get<std::string>(), "paper21");
+  // the preset runs the paper21 model: the same output as setting the fields one by one
+  std::string sets = "--set model=paper21";
+  for (const char* f : {"mag_heading_only=false", "rest_detection=false", "mag_rejection=false",
+                        "gyr_latency=0", "acc_lowpass_tau=0", "heading_reset_deg=0", "tilt_reset_deg=0"})
+    sets += std::string(" --set ") + f;
+  const auto preset = run("run -q --preset paper " + q(sim9()));
+  ASSERT_EQ(preset.rc, 0) << preset.err;
+  EXPECT_EQ(preset.out, run("run -q " + sets + " " + q(sim9())).out);
+  EXPECT_NE(preset.out, run("run -q " + q(sim9())).out);
+  // unknown names and filters without presets are refused
+  r = run("params --preset papr");
+  EXPECT_EQ(r.rc, 2);
+  expectContains(r.err, "papr");
+  r = run("run -q --filter madgwick --preset paper " + q(sim9()));
+  EXPECT_EQ(r.rc, 2);
+  expectContains(r.err, "--preset applies to --filter ekf21");
 }
 
 // ---- simulate and help ------------------------------------------------------------------------------------

@@ -222,6 +222,47 @@ TEST(ParamsIo, JsonRoundTripIsBitExact) {
   EXPECT_EQ(mh2.ki, 0.0012);
 }
 
+TEST(ParamsIo, PresetsAndTheFamilyJson) {
+  Ekf21Params p;
+  Paper21Params p21;
+  p.gyr_noise = 0.5;
+  p21.p21_mag_noise = 2.0;
+  applyPreset(p, p21, "Paper");
+  EXPECT_EQ(p.model, Ekf21Model::Paper21);
+  EXPECT_EQ(p.gyr_noise, Ekf21Params{}.gyr_noise);  // a preset starts from the defaults
+  EXPECT_EQ(p21.p21_mag_noise, Paper21Params{}.p21_mag_noise);
+  EXPECT_FALSE(p.mag_heading_only);
+  EXPECT_FALSE(p.rest_detection);
+  EXPECT_TRUE(p.covariance_inflation);
+  EXPECT_EQ(p.gyr_latency, 0.0);
+  applyPreset(p, p21, "default");
+  EXPECT_EQ(p.model, Ekf21Model::Compact);
+  EXPECT_TRUE(p.mag_heading_only);
+  EXPECT_NE(usageErrorOf([&] { applyPreset(p, p21, "vqf"); }).find("presets: default, paper"),
+            std::string::npos);
+
+  // the family JSON lists the p21_* fields with the paper21 model only, and reads back bit-exactly
+  EXPECT_EQ(paramsToJson(p, p21).find("p21_"), std::string::npos);
+  p.model = Ekf21Model::Paper21;
+  p21.p21_lin_acc_tau = 1.0 / 7.0;
+  const std::string js = paramsToJson(p, p21);
+  EXPECT_NE(js.find("\"p21_lin_acc_tau\""), std::string::npos) << js;
+  Ekf21Params q;
+  Paper21Params q21;
+  applyParamsJson(q, q21, tempFile("family.json", js).string());
+  EXPECT_EQ(q.model, Ekf21Model::Paper21);
+  EXPECT_TRUE(bitEqual(q21.p21_lin_acc_tau, p21.p21_lin_acc_tau));
+  EXPECT_NE(paramsToAnnotatedJson(p, p21).find("\"p21_rate_inflation\""), std::string::npos);
+  // a refused name changes nothing
+  q21.p21_acc_noise = 3.0;
+  EXPECT_NE(usageErrorOf([&] {
+              applyParamsJsonText(q, q21, R"({"gyr_noise": 0.2, "p21_nope": 1})");
+            }).find("p21_nope"),
+            std::string::npos);
+  EXPECT_EQ(q.gyr_noise, Ekf21Params{}.gyr_noise);
+  EXPECT_EQ(q21.p21_acc_noise, 3.0);
+}
+
 TEST(ParamsIo, JsonPartialAndStringValues) {
   Ekf21Params p;
   p.acc_noise = 0.7;

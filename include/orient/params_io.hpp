@@ -115,6 +115,26 @@ ORIENT_API void applyParamsJsonText(P& p, std::string_view json_text,
 [[nodiscard]] ORIENT_API std::string paramsToJson(const MahonyParams& p);
 [[nodiscard]] ORIENT_API std::string paramsToJson(const Paper21Params& p);
 
+/// The Ekf21 family as one plain JSON object: the Ekf21Params fields, then, when p.model is paper21,
+/// the p21_* fields (readable back by applyParamsJson(p, p21, path)).
+[[nodiscard]] ORIENT_API std::string paramsToJson(const Ekf21Params& p, const Paper21Params& p21);
+/// The same as annotated JSON (see below).
+[[nodiscard]] ORIENT_API std::string paramsToAnnotatedJson(const Ekf21Params& p, const Paper21Params& p21);
+/// Apply a parameter file of the Ekf21 family: p21_* names go to `p21`, every other name to `p`.
+/// Nothing is changed when a name or value is refused (UsageError; IoError for the file).
+ORIENT_API void applyParamsJson(Ekf21Params& p, Paper21Params& p21, const std::string& path);
+ORIENT_API void applyParamsJsonText(Ekf21Params& p, Paper21Params& p21, std::string_view json_text,
+                                    std::string_view display_name = "<json>");
+
+/// Names of the parameter presets of the Ekf21 family: "default" (the compact model with its
+/// defaults) and "paper" (the filter as published: model paper21 with the second step, and every
+/// addition beyond the paper off — heading-only magnetometer, latency prediction, accelerometer
+/// low-pass, rest detection, magnetometer rejection and field re-referencing, heading and tilt
+/// re-acquisition).
+[[nodiscard]] ORIENT_API const std::vector<std::string>& presetNames();
+/// Replace `p` and `p21` by a preset (case-insensitive name). Throws UsageError on an unknown name.
+ORIENT_API void applyPreset(Ekf21Params& p, Paper21Params& p21, std::string_view name);
+
 /// Annotated JSON {"name": {"value": v, "unit": u, "description": d, "min": a, "max": b}, ...}
 /// (min/max only for Double fields; an infinite bound as null; "nan_means": "estimate" where NaN is valid).
 template <typename P>
