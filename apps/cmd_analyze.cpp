@@ -166,7 +166,7 @@ struct AnalyzeCliOptions {
 void analyzeCommand(const AnalyzeCliOptions& o) {
   const FilterConfig fc = resolveEkf21(o.rec);
   const Recording rec = loadRecording(o.rec);
-  const FilterTrace tr = runEkf21Trace(rec, fc.ekf21, fc.q0);
+  const FilterTrace tr = runEkf21Trace(rec, fc.ekf21, fc.paper21, fc.q0);
   const AnalysisResult res = analyzeRecording(rec, tr, toAnalysisOptions(o.skip_s, o.band, o.nfft, o.bins));
   if (!o.json.empty()) writeTextOutput(o.json, analysisJson(res, o.series) + "\n");
   if (o.json != "-" && !o.quiet) {

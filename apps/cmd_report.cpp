@@ -81,7 +81,7 @@ void reportCommand(ReportCliOptions o) {
   if (!o.reference.empty()) o.rec.filter.frame = "enu";
   const FilterConfig fc = resolveEkf21(o.rec);
   const Recording rec = loadRecording(o.rec);
-  const FilterTrace tr = runEkf21Trace(rec, fc.ekf21, fc.q0);
+  const FilterTrace tr = runEkf21Trace(rec, fc.ekf21, fc.paper21, fc.q0);
   const AnalysisResult res = analyzeRecording(rec, tr, toAnalysisOptions(o.skip_s, o.band, o.nfft, o.bins));
 
   std::error_code ec;

@@ -35,6 +35,7 @@ void sensitivityCommand(const SensitivityCliOptions& o) {
   SensitivityOptions so;
   so.thresholds_deg = o.thresholds;
   so.q0_sigma_rad = deg2rad(o.q0_sigma_deg);
+  so.paper21 = fc.paper21;
   const SensitivityResult res = sensitivityStudy(rec, fc.ekf21, starts, so);
   if (o.json != "-" && o.csv != "-") {
     std::cout << fmt::format(

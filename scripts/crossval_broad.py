@@ -23,7 +23,8 @@ only, deterministic (the filter is deterministic and the search order fixed).
 
 Usage (from the repo root, after building the CLI):
     scripts/crossval_broad.py [--orient build/bin/orient] [--dataset ../shared/data/broad]
-        [--params gyr_noise,acc_noise,...] [--quick] [--jobs 2] [--json cv.json] [--markdown cv.md]
+        [--params gyr_noise,acc_noise,...] [--preset paper] [--set k=v]... [--quick] [--jobs 2]
+        [--json cv.json] [--markdown cv.md]
 """
 import argparse
 import concurrent.futures
@@ -50,8 +51,9 @@ def fmt_value(v):
 class Evaluator:
     """Scores parameter sets on all trials with `orient eval`, with a cache."""
 
-    def __init__(self, orient, dataset, trials, jobs, base=None):
+    def __init__(self, orient, dataset, trials, jobs, base=None, preset=None):
         self.orient, self.dataset, self.trials, self.jobs = orient, dataset, trials, jobs
+        self.preset = ["--preset", preset] if preset else []
         self.base = dict(base or {})
         self.cache = {}
         self.calls = 0
@@ -64,7 +66,7 @@ class Evaluator:
         with tempfile.TemporaryDirectory() as tmp:
             out = os.path.join(tmp, "eval.json")
             cmd = [self.orient, "eval", "--dataset", self.dataset, "--quiet", "--threads", "1", "--json", out,
-                   "--trials"] + self.trials
+                   "--trials"] + self.trials + self.preset
             for k, v in sorted(values.items()):
                 cmd += ["--set", f"{k}={fmt_value(v)}"]
             r = subprocess.run(cmd, capture_output=True, text=True)
@@ -148,6 +150,7 @@ def main():
                     help=f"grid x{QUICK_FACTORS} and one sweep instead of x{FACTORS} and --sweeps")
     ap.add_argument("--sweeps", type=int, default=2, help="maximum coordinate sweeps (default 2)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel orient eval calls")
+    ap.add_argument("--preset", help="start every parameter set from this orient preset (e.g. paper)")
     ap.add_argument("--set", action="append", default=[], metavar="K=V",
                     help="fixed parameter applied to every evaluation (repeatable)")
     ap.add_argument("--no-logo", action="store_true", help="skip leave-one-group-out")
@@ -169,7 +172,8 @@ def main():
             sys.exit(f"crossval_broad: --set {s}: expected K=V")
         base[k] = float(v)
 
-    r = subprocess.run([a.orient, "params", "--plain"] + sum((["--set", s] for s in a.set), []),
+    preset = ["--preset", a.preset] if a.preset else []
+    r = subprocess.run([a.orient, "params", "--plain"] + preset + sum((["--set", s] for s in a.set), []),
                        capture_output=True, text=True)
     if r.returncode != 0:
         sys.exit(f"crossval_broad: orient params failed: {r.stderr.strip()}")
@@ -183,7 +187,7 @@ def main():
     defaults = {p: float(all_defaults[p]) for p in params}
     factors = QUICK_FACTORS if a.quick else FACTORS
     sweeps = 1 if a.quick else a.sweeps
-    ev = Evaluator(a.orient, a.dataset, trials, max(1, a.jobs), base)
+    ev = Evaluator(a.orient, a.dataset, trials, max(1, a.jobs), base, a.preset)
     t_start = time.time()
 
     def log(msg):
@@ -274,7 +278,7 @@ def main():
 
     if a.json:
         out = {"params": params, "defaults": defaults, "factors": list(factors), "sweeps": sweeps,
-               "fixed": base, "in_sample": {"chosen": chosen_in, "mean_total_deg": obj_in},
+               "fixed": base, "preset": a.preset, "in_sample": {"chosen": chosen_in, "mean_total_deg": obj_in},
                "loto": loto, "logo": logo, "rows": rows, "summary": summary,
                "evaluations": ev.calls, "wall_seconds": time.time() - t_start}
         if a.json == "-":

@@ -20,10 +20,7 @@ constexpr const char* kAxisNames[3] = {"x", "y", "z"};
 
 using ojson = nlohmann::ordered_json;
 
-/// Run Ekf21 over `rec`, calling `visit(i, filter)` after every sample.
-template <typename Visit>
-void runFilter(const Recording& rec, const Ekf21Params& params, const std::optional<Quat<double>>& q0,
-               double q0_sigma_rad, Visit&& visit) {
+void checkRecording(const Recording& rec) {
   const std::size_t n = rec.size();
   if (n == 0) throw std::invalid_argument("runEkf21Trace: empty recording");
   if (static_cast<std::size_t>(rec.gyr_body.rows()) != n ||
@@ -31,10 +28,15 @@ void runFilter(const Recording& rec, const Ekf21Params& params, const std::optio
       (rec.has_mag && static_cast<std::size_t>(rec.mag_body.rows()) != n)) {
     throw std::invalid_argument("runEkf21Trace: the recording's time and sensor matrices differ in length");
   }
-  Ekf21d filter(params);
+}
+
+/// Feed `rec` through `filter`, calling `visit(i, filter)` after every sample.
+template <typename Filter, typename Visit>
+void feedRecording(Filter& filter, const Recording& rec, const std::optional<Quat<double>>& q0,
+                   double q0_sigma_rad, Visit& visit) {
   if (q0) filter.setInitialOrientation(q0->normalized(), q0_sigma_rad);
   const double dt0 = rec.fs_hz > 0 ? 1.0 / rec.fs_hz : 0.01;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < rec.size(); ++i) {
     const double dt = i == 0 ? dt0 : rec.t[i] - rec.t[i - 1];
     const Vec3<double> g = rec.gyr_body.row(static_cast<Eigen::Index>(i)).transpose();
     const Vec3<double> a = rec.acc_body.row(static_cast<Eigen::Index>(i)).transpose();
@@ -46,6 +48,39 @@ void runFilter(const Recording& rec, const Ekf21Params& params, const std::optio
     }
     visit(i, filter);
   }
+}
+
+/// Run the Ekf21 family over `rec` — the compact model, or Paper21 with `p21` when params.model is
+/// paper21 — calling `visit(i, filter)` after every sample (visit takes either filter type).
+template <typename Visit>
+void runFilter(const Recording& rec, const Ekf21Params& params, const Paper21Params& p21,
+               const std::optional<Quat<double>>& q0, double q0_sigma_rad, Visit&& visit) {
+  checkRecording(rec);
+  if (params.model == Ekf21Model::Paper21) {
+    Paper21d filter(params, p21);
+    feedRecording(filter, rec, q0, q0_sigma_rad, visit);
+  } else {
+    Ekf21d filter(params);
+    feedRecording(filter, rec, q0, q0_sigma_rad, visit);
+  }
+}
+
+/// Standard deviations of x_g, x_a, x_m from the filter's covariance.
+std::array<Vec3<double>, 3> biasSigmas(const Ekf21d& f) {
+  const auto& P = f.covariance();
+  std::array<Vec3<double>, 3> s;
+  for (int b = 0; b < 3; ++b)
+    for (int k = 0; k < 3; ++k) s[b](k) = std::sqrt(std::max(0.0, P(3 + 3 * b + k, 3 + 3 * b + k)));
+  return s;
+}
+
+std::array<Vec3<double>, 3> biasSigmas(const Paper21d& f) {
+  const auto& P = f.covariance21();
+  std::array<Vec3<double>, 3> s;
+  const int first[3] = {Paper21d::kBiasGyr, Paper21d::kBiasAcc, Paper21d::kBiasMag};
+  for (int b = 0; b < 3; ++b)
+    for (int k = 0; k < 3; ++k) s[b](k) = std::sqrt(std::max(0.0, P(first[b] + k, first[b] + k)));
+  return s;
 }
 
 std::vector<double> column(const MatX3RowMajor& m, int k) {
@@ -210,6 +245,11 @@ Recording makeRecording(std::span<const ImuSample> samples, const std::string& n
 
 FilterTrace runEkf21Trace(const Recording& rec, const Ekf21Params& params,
                           const std::optional<Quat<double>>& q0, double q0_sigma_rad) {
+  return runEkf21Trace(rec, params, Paper21Params{}, q0, q0_sigma_rad);
+}
+
+FilterTrace runEkf21Trace(const Recording& rec, const Ekf21Params& params, const Paper21Params& p21,
+                          const std::optional<Quat<double>>& q0, double q0_sigma_rad) {
   FilterTrace tr;
   const auto n = static_cast<Eigen::Index>(rec.size());
   tr.quat.resize(n, 4);
@@ -218,7 +258,7 @@ FilterTrace runEkf21Trace(const Recording& rec, const Ekf21Params& params,
     m->resize(n, 3);
   }
   tr.flags.resize(rec.size());
-  runFilter(rec, params, q0, q0_sigma_rad, [&](std::size_t iu, const Ekf21d& f) {
+  runFilter(rec, params, p21, q0, q0_sigma_rad, [&](std::size_t iu, const auto& f) {
     const auto i = static_cast<Eigen::Index>(iu);
     tr.quat.row(i) = toWxyz(f.quaternion()).transpose();
     tr.euler_deg.row(i) = f.eulerRad().transpose() * rad2deg(1.0);
@@ -232,12 +272,10 @@ FilterTrace runEkf21Trace(const Recording& rec, const Ekf21Params& params,
     tr.bias_gyr.row(i) = f.gyrBias().transpose();
     tr.bias_acc.row(i) = f.accBias().transpose();
     tr.bias_mag.row(i) = f.magBias().transpose();
-    const auto& P = f.covariance();
-    for (int k = 0; k < 3; ++k) {
-      tr.sigma_gyr(i, k) = std::sqrt(std::max(0.0, P(3 + k, 3 + k)));
-      tr.sigma_acc(i, k) = std::sqrt(std::max(0.0, P(6 + k, 6 + k)));
-      tr.sigma_mag(i, k) = std::sqrt(std::max(0.0, P(9 + k, 9 + k)));
-    }
+    const std::array<Vec3<double>, 3> sigma = biasSigmas(f);
+    tr.sigma_gyr.row(i) = sigma[0].transpose();
+    tr.sigma_acc.row(i) = sigma[1].transpose();
+    tr.sigma_mag.row(i) = sigma[2].transpose();
     tr.flags[iu] = f.flags();
   });
   return tr;
@@ -539,7 +577,7 @@ SensitivityResult sensitivityStudy(const Recording& rec, const Ekf21Params& para
   for (std::size_t i = 0; i < n; ++i) res.t[i] = rec.t[i] - rec.t.front();
   res.correct_quat.resize(static_cast<Eigen::Index>(n), 4);
   std::vector<Quat<double>> correct(n);
-  runFilter(rec, params, std::nullopt, 0.0, [&](std::size_t i, const Ekf21d& f) {
+  runFilter(rec, params, options.paper21, std::nullopt, 0.0, [&](std::size_t i, const auto& f) {
     correct[i] = f.quaternion();
     res.correct_quat.row(static_cast<Eigen::Index>(i)) = toWxyz(correct[i]).transpose();
   });
@@ -550,7 +588,7 @@ SensitivityResult sensitivityStudy(const Recording& rec, const Ekf21Params& para
     run.q0 = st.relative ? (run.start.q * correct.front()).normalized() : run.start.q;
     run.diff_deg.resize(n);
     Quat<double> q_last = run.q0;
-    runFilter(rec, params, run.q0, options.q0_sigma_rad, [&](std::size_t i, const Ekf21d& f) {
+    runFilter(rec, params, options.paper21, run.q0, options.q0_sigma_rad, [&](std::size_t i, const auto& f) {
       q_last = f.quaternion();
       run.diff_deg[i] = rad2deg(angleBetween(q_last, correct[i]));
     });

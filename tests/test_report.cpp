@@ -14,6 +14,7 @@
 #include <set>
 #include <sstream>
 
+#include "orient/params_io.hpp"
 #include "orient/report.hpp"
 #include "orient/simulate.hpp"
 
@@ -120,6 +121,34 @@ TEST(Report, AnalyzeStillRecordingJson) {
   const std::string table = orient::formatAnalysisTable(res);
   EXPECT_NE(table.find("gyr"), std::string::npos);
   EXPECT_NE(table.find("mag"), std::string::npos);
+}
+
+TEST(Report, Paper21OutputsAreFilteredStates) {
+  // With model paper21 ω, a and m are states: white sensor noise no longer passes. The accelerometer's
+  // linear acceleration (a Gauss–Markov state of σ 0.2 m/s², τ 0.05 s) and the field (a random walk of
+  // 0.002 µT/√s seen through the orientation) lose most of their noise; the rate follows the gyroscope
+  // as fast as p21_rate_noise / p21_gyr_noise allows (docs/paper21.md, "Noise-power reduction").
+  const Recording rec = stillRec(40);
+  orient::Ekf21Params p;
+  orient::Paper21Params p21;
+  orient::applyPreset(p, p21, "paper");
+  const orient::FilterTrace tr = orient::runEkf21Trace(rec, p, p21);
+  ASSERT_EQ(tr.size(), rec.size());
+  const orient::AnalysisResult res = orient::analyzeRecording(rec, tr);
+  ASSERT_TRUE(res.still.valid);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_GT(res.still.sensors[1][k].cmp.noise_reduction_db, 30.0) << "acc " << k;
+    EXPECT_GT(res.still.sensors[2][k].cmp.noise_reduction_db, 3.0) << "mag " << k;
+    EXPECT_LT(std::abs(res.still.sensors[0][k].cmp.noise_reduction_db), 1.0) << "gyr " << k;
+    EXPECT_GT(tr.sigma_gyr(tr.sigma_gyr.rows() - 1, k), 0.0);
+  }
+  // A slower rate model filters the rate too.
+  p21.p21_rate_noise = 0.1;
+  const orient::AnalysisResult slow = orient::analyzeRecording(rec, orient::runEkf21Trace(rec, p, p21));
+  for (int k = 0; k < 3; ++k) EXPECT_GT(slow.still.sensors[0][k].cmp.noise_reduction_db, 10.0) << "gyr " << k;
+  // The compact model's trace is unchanged by the p21_* parameters.
+  const orient::FilterTrace compact = orient::runEkf21Trace(rec, orient::Ekf21Params{}, p21);
+  EXPECT_EQ(compact.quat, orient::runEkf21Trace(rec).quat);
 }
 
 TEST(Report, AnalyzeWithoutMagnetometerHasNullMag) {

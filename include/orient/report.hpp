@@ -36,6 +36,7 @@
 #include "orient/export.hpp"
 #include "orient/io.hpp"
 #include "orient/metrics.hpp"
+#include "orient/paper21.hpp"
 
 namespace orient {
 
@@ -89,6 +90,13 @@ struct ORIENT_API FilterTrace {
 ///           (sensor-to-earth in params.frame); otherwise the filter initialises itself (§3.8).
 /// @throws std::invalid_argument if the recording is empty or its matrices differ in length.
 [[nodiscard]] ORIENT_API FilterTrace runEkf21Trace(const Recording& rec, const Ekf21Params& params = {},
+                                                   const std::optional<Quat<double>>& q0 = std::nullopt,
+                                                   double q0_sigma_rad = 0.2);
+/// The same for the Ekf21 family: when params.model is paper21, Paper21 with `p21` runs (its rate,
+/// linear acceleration and field are its states ω, R̃ᵀa, R̃ᵀm — filtered, where the compact model's
+/// are the sample minus the biases; the σ columns come from its 21×21 covariance).
+[[nodiscard]] ORIENT_API FilterTrace runEkf21Trace(const Recording& rec, const Ekf21Params& params,
+                                                   const Paper21Params& p21,
                                                    const std::optional<Quat<double>>& q0 = std::nullopt,
                                                    double q0_sigma_rad = 0.2);
 
@@ -227,6 +235,7 @@ struct ORIENT_API SensitivityStart {
 struct ORIENT_API SensitivityOptions {
   std::vector<double> thresholds_deg{1.0, 5.0};  ///< convergence thresholds (deg), each > 0
   double q0_sigma_rad = 0.2;  ///< initial std of a given orientation, passed to setInitialOrientation (rad)
+  Paper21Params paper21;      ///< the p21_* parameters, used when the Ekf21Params' model is paper21
 };
 
 /// One run from a given initial orientation.
