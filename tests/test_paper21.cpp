@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "orient/paper21.hpp"
+#include "orient/params_io.hpp"
 #include "orient/simulate.hpp"
 
 namespace {
@@ -264,6 +265,47 @@ TEST(Paper21Scenario, BriskMotionWithBiases) {
   std::printf("brisk: total %.3f heading %.3f inclination %.3f deg\n", s.total, s.heading, s.incl);
   EXPECT_LT(s.total, 1.0);
   EXPECT_LT((f.magBias() - sim.truth.back().bias_mag).norm(), 1.0);
+}
+
+TEST(SecondStep, KeepsTiltThroughTranslationBursts) {
+  // 2, 5 and 10 g bursts with paper21 (preset paper) told the sensor's true noise densities (the
+  // paper's premise): a burst's innovations are far outside S, the second step scales R by d²/c and
+  // the tilt stays; the one-step filter follows the bursts' specific force. Measured over seeds 1–5
+  // (orient simulate --scenario bursts): two-step 1.1–1.9°, one-step 10–34° total RMSE.
+  const SimResult sim = simulate(simScenario("bursts"));
+  const SimConfig& c = sim.config;
+  Ekf21Params p;
+  Paper21Params q;
+  applyPreset(p, q, "paper");
+  q.p21_gyr_noise = c.gyr_noise;
+  q.p21_acc_noise = c.acc_noise;
+  q.p21_mag_noise = c.mag_noise;
+  Paper21d two(p, q);
+  const double s2 = score(two, sim, 1.0).total;
+  p.covariance_inflation = false;
+  Paper21d one(p, q);
+  const double s1 = score(one, sim, 1.0).total;
+  std::printf("bursts, preset paper: two-step %.2f, one-step %.2f deg total RMSE\n", s2, s1);
+  EXPECT_LT(s2, 2.5);
+  EXPECT_LT(s2, 0.25 * s1);
+}
+
+TEST(SecondStep, NeverFiresOnTheCompactDefaultsInBursts) {
+  // The compact model's default noise allowances (acc_noise 0.5 m/s²/√Hz, the earth-frame low-pass)
+  // keep even 10 g bursts inside the gate: one-step and two-step are the same filter there
+  // (docs/paper21.md, "The second step").
+  const SimResult sim = simulate(simScenario("bursts"));
+  Ekf21Params p;
+  Ekf21d two(p);
+  p.covariance_inflation = false;
+  Ekf21d one(p);
+  const double dt = 1.0 / sim.config.rate_hz;
+  for (std::size_t i = 0; i < sim.imu.size(); ++i) {
+    const auto& s = sim.imu[i];
+    two.update(s.gyr_body, s.acc_body, s.mag_body, i == 0 ? 0.0 : dt);
+    one.update(s.gyr_body, s.acc_body, s.mag_body, i == 0 ? 0.0 : dt);
+  }
+  EXPECT_EQ(toWxyz(two.quaternion()), toWxyz(one.quaternion()));
 }
 
 TEST(Paper21Scenario, ShakingIsModelledAsLinearAcceleration) {
