@@ -45,7 +45,7 @@ GROUP_CATEGORIES = ("disturbance", "motion")
 
 
 def fmt_value(v):
-    return f"{v:.6g}"
+    return v if isinstance(v, str) else f"{v:.6g}"
 
 
 class Evaluator:
@@ -170,7 +170,10 @@ def main():
         k, sep, v = s.partition("=")
         if not sep:
             sys.exit(f"crossval_broad: --set {s}: expected K=V")
-        base[k] = float(v)
+        try:
+            base[k] = float(v)
+        except ValueError:
+            base[k] = v  # a name: model=paper21, frame=ned, a bool
 
     preset = ["--preset", a.preset] if a.preset else []
     r = subprocess.run([a.orient, "params", "--plain"] + preset + sum((["--set", s] for s in a.set), []),

@@ -271,10 +271,20 @@ T Paper21<T>::measurementUpdate(const Vec3T& eps, const Mat213& C, const Mat3<T>
     llt.compute(S);
     *inflated = true;
   }
-  const auto L = llt.matrixL();
-  const Mat213 M = L.solve(C.transpose()).transpose();
-  applyCorrection(M * L.solve(eps));
-  s_.P.noalias() -= M * M.transpose();
+  // Forward substitution with the 3×3 factor, column by column on the 21-vectors (Eigen's general
+  // triangular solve and matrix product are built for large operands and cost several times more
+  // at this size); the downdate P − M Mᵀ column by column, as three scaled 21-vectors each.
+  const Mat3<T> L = llt.matrixL();
+  Mat213 M;
+  M.col(0) = C.col(0) / L(0, 0);
+  M.col(1) = (C.col(1) - L(1, 0) * M.col(0)) / L(1, 1);
+  M.col(2) = (C.col(2) - L(2, 0) * M.col(0) - L(2, 1) * M.col(1)) / L(2, 2);
+  Vec3T z;
+  z(0) = eps(0) / L(0, 0);
+  z(1) = (eps(1) - L(1, 0) * z(0)) / L(1, 1);
+  z(2) = (eps(2) - L(2, 0) * z(0) - L(2, 1) * z(1)) / L(2, 2);
+  applyCorrection(M.lazyProduct(z));
+  for (int j = 0; j < 21; ++j) s_.P.col(j) -= M.col(0) * M(j, 0) + M.col(1) * M(j, 1) + M.col(2) * M(j, 2);
   return d2;
 }
 
