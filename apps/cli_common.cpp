@@ -166,7 +166,7 @@ void addPresetOption(CLI::App& app, FilterOptions& o) {
   app.add_option("--preset", o.preset,
                  "Start the ekf21 parameters from a preset: default, or paper (the filter as published: "
                  "model paper21, every addition beyond the paper off; `orient params --preset paper`)")
-      ->check(CLI::IsMember(presetNames(), CLI::ignore_case))
+      ->transform(CLI::IsMember(presetNames(), CLI::ignore_case))
       ->group("Filter");
 }
 

@@ -97,6 +97,8 @@ void reportCommand(ReportCliOptions o) {
   meta["has_mag"] = rec.has_mag;
   meta["frame"] = fc.frame == Frame::NED ? "ned" : "enu";
   meta["filter"] = "ekf21";
+  meta["model"] = fc.ekf21.model == Ekf21Model::Paper21 ? "paper21" : "compact";
+  if (!o.rec.filter.preset.empty()) meta["preset"] = o.rec.filter.preset;
 
   ErrorSeries errors;
   std::vector<std::uint8_t> mask;

@@ -448,7 +448,21 @@ TEST(ReportCli, ReportQuietPrintsNothingAndStillWritesTheNumbers) {
       << readFile(d / "err");
   EXPECT_EQ(readFile(d / "out"), "");
   EXPECT_TRUE(nlohmann::json::parse(readFile(d / "r" / "report.json"))["samples"].get<int>() > 700);
+  EXPECT_EQ(nlohmann::json::parse(readFile(d / "r" / "report.json"))["model"], "compact");
   EXPECT_FALSE(readFile(d / "r" / "trace.csv").empty());
+  // The filter as published: report.json says which model ran, and its filtered accelerometer is the
+  // paper21 state (tens of dB below the raw noise) where the compact model's is the raw sample.
+  ASSERT_EQ(runCli2("report \"" + csv.string() + "\" -q --no-plots --preset Paper -o \"" +
+                        (d / "p").string() + "\"",
+                    d / "out", d / "err"),
+            0)
+      << readFile(d / "err");
+  const auto paper = nlohmann::json::parse(readFile(d / "p" / "report.json"));
+  EXPECT_EQ(paper["model"], "paper21");
+  EXPECT_EQ(paper["preset"], "paper");
+  EXPECT_GT(nlohmann::json::parse(readFile(d / "p" / "analysis.json"))["acc"]["z"]["noise_reduction_db"]
+                .get<double>(),
+            30.0);
   // Without -q the table and the location are printed; REFERENCE with --no-reference is a usage error.
   ASSERT_EQ(runCli2("report \"" + csv.string() + "\" --no-plots -o \"" + (d / "r").string() + "\"", d / "out",
                     d / "err"),

@@ -399,7 +399,11 @@ def render(out_dir):
     if meta:
         head.append("<p class='summary'>Input <code>{}</code>: {} samples, {:.1f} s at {:.3f} Hz, filter {}, frame "
                     "{}.</p>".format(html.escape(str(meta.get("input"))), meta.get("samples"),
-                                     meta.get("duration_s", 0.0), meta.get("fs_hz", 0.0), meta.get("filter", "ekf21"),
+                                     meta.get("duration_s", 0.0), meta.get("fs_hz", 0.0), meta.get("filter", "ekf21")
+                                     + (" (model {}{})".format(html.escape(str(meta["model"])),
+                                                               ", preset " + html.escape(str(meta["preset"]))
+                                                               if meta.get("preset") else "")
+                                        if meta.get("model") else ""),
                                      meta.get("frame", "enu")))
     if meta.get("rmse_deg"):
         r = meta["rmse_deg"]
