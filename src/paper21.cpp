@@ -9,6 +9,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "ekf21_kernels.hpp"
+
 namespace orient {
 
 namespace {
@@ -247,9 +249,17 @@ void Paper21<T>::rotate(T dt) {
   const Vec3T phi = s_.rate * dt;
   s_.q_earth_body = (s_.q_earth_body * expQuat(phi)).normalized();
   const Mat3<T> A = dt * (s_.q_earth_body.toRotationMatrix() * rightJacobian(phi));
+  // P F ᵀ changes the η columns: Q = P(:, η) + P(:, ω) Aᵀ, column by column on the 21-vectors; F (P Fᵀ)
+  // then the η rows, which by symmetry are Qᵀ except for the η,η block Q(η, :) + A Q(ω, :),
+  // symmetrised.
   Mat21& P = s_.P;
-  P.template middleRows<3>(kEta) += A * P.template middleRows<3>(kRate);
-  P.template middleCols<3>(kEta) += P.template middleCols<3>(kRate) * A.transpose();
+  Mat213 Q = P.template middleCols<3>(kEta);
+  for (int c = 0; c < 3; ++c)
+    Q.col(c) += P.col(kRate) * A(c, 0) + P.col(kRate + 1) * A(c, 1) + P.col(kRate + 2) * A(c, 2);
+  const Mat3<T> E = Q.template middleRows<3>(kEta) + A * Q.template middleRows<3>(kRate);
+  Q.template middleRows<3>(kEta) = T(0.5) * (E + E.transpose());
+  P.template middleCols<3>(kEta) = Q;
+  P.template middleRows<3>(kEta) = Q.transpose();
 }
 
 // Kalman update with C = P Hᵀ, HPH = H P Hᵀ and R = r I (eq. (16)–(18)), and the second step (§4):
@@ -275,6 +285,19 @@ T Paper21<T>::measurementUpdate(const Vec3T& eps, const Mat213& C, const Mat3<T>
   // triangular solve and matrix product are built for large operands and cost several times more
   // at this size); the downdate P − M Mᵀ column by column, as three scaled 21-vectors each.
   const Mat3<T> L = llt.matrixL();
+  static const bool avx2 = detail::ekfSimdPath() == detail::SimdPath::kAvx2Fma;
+  if (avx2) {
+    // The same with AVX2+FMA kernels (src/ekf21_kernels.hpp): L's diagonal as reciprocals.
+    const T l[6] = {T(1) / L(0, 0), L(1, 0), T(1) / L(1, 1), L(2, 0), L(2, 1), T(1) / L(2, 2)};
+    T z[3];
+    z[0] = eps(0) * l[0];
+    z[1] = (eps(1) - l[1] * z[0]) * l[2];
+    z[2] = (eps(2) - l[3] * z[0] - l[4] * z[1]) * l[5];
+    Vec21 dx;
+    detail::correct21Avx2(s_.P.data(), C.data(), l, z, dx.data());
+    applyCorrection(dx);
+    return d2;
+  }
   Mat213 M;
   M.col(0) = C.col(0) / L(0, 0);
   M.col(1) = (C.col(1) - L(1, 0) * M.col(0)) / L(1, 1);

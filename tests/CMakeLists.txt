@@ -56,9 +56,9 @@ target_include_directories(test_fuzz_regressions PRIVATE ${PROJECT_SOURCE_DIR}/s
 # the AVX2 covariance kernels against dense formulas (internal header)
 orient_add_test(test_kernels test_kernels.cpp)
 target_include_directories(test_kernels PRIVATE ${PROJECT_SOURCE_DIR}/src)
-# Ekf21 has two covariance code paths (src/ekf21_kernels.hpp): the discovered tests run the one this
-# CPU selects; these run the filter-level checks again on the portable path.
-foreach(prog test_ekf21_reference test_no_alloc test_kernels)
+# Ekf21 and Paper21 have two covariance code paths (src/ekf21_kernels.hpp): the discovered tests run
+# the one this CPU selects; these run the filter-level checks again on the portable path.
+foreach(prog test_ekf21_reference test_no_alloc test_kernels test_paper21)
   add_test(NAME ${prog}.PortablePath COMMAND ${prog})
   set_tests_properties(${prog}.PortablePath PROPERTIES ENVIRONMENT ORIENT_SIMD=generic)
 endforeach()
