@@ -22,6 +22,7 @@ void addRecordingOptions(CLI::App& sub, RecordingOptions& o, bool with_q0) {
   sub.add_option("input", o.input, "IMU input: CSV file, '-' for CSV on stdin, or a BROAD .hdf5 trial")
       ->required();
   addInputOptions(sub, o.in);
+  addPresetOption(sub, o.filter);
   sub.add_option("--params", o.filter.params_file,
                  "Ekf21 parameter file: a JSON object {\"name\": value, ...} (see `orient params --plain`)")
       ->group("Filter");
@@ -165,7 +166,7 @@ struct AnalyzeCliOptions {
 void analyzeCommand(const AnalyzeCliOptions& o) {
   const FilterConfig fc = resolveEkf21(o.rec);
   const Recording rec = loadRecording(o.rec);
-  const FilterTrace tr = runEkf21Trace(rec, fc.ekf21, fc.q0);
+  const FilterTrace tr = runEkf21Trace(rec, fc.ekf21, fc.paper21, fc.q0);
   const AnalysisResult res = analyzeRecording(rec, tr, toAnalysisOptions(o.skip_s, o.band, o.nfft, o.bins));
   if (!o.json.empty()) writeTextOutput(o.json, analysisJson(res, o.series) + "\n");
   if (o.json != "-" && !o.quiet) {

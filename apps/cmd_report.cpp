@@ -81,7 +81,7 @@ void reportCommand(ReportCliOptions o) {
   if (!o.reference.empty()) o.rec.filter.frame = "enu";
   const FilterConfig fc = resolveEkf21(o.rec);
   const Recording rec = loadRecording(o.rec);
-  const FilterTrace tr = runEkf21Trace(rec, fc.ekf21, fc.q0);
+  const FilterTrace tr = runEkf21Trace(rec, fc.ekf21, fc.paper21, fc.q0);
   const AnalysisResult res = analyzeRecording(rec, tr, toAnalysisOptions(o.skip_s, o.band, o.nfft, o.bins));
 
   std::error_code ec;
@@ -97,6 +97,8 @@ void reportCommand(ReportCliOptions o) {
   meta["has_mag"] = rec.has_mag;
   meta["frame"] = fc.frame == Frame::NED ? "ned" : "enu";
   meta["filter"] = "ekf21";
+  meta["model"] = fc.ekf21.model == Ekf21Model::Paper21 ? "paper21" : "compact";
+  if (!o.rec.filter.preset.empty()) meta["preset"] = o.rec.filter.preset;
 
   ErrorSeries errors;
   std::vector<std::uint8_t> mask;
