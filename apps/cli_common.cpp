@@ -251,7 +251,8 @@ std::string estimateColumnsHelp() {
          "bias_gyr). See docs/cli.md.\n";
 }
 
-Estimator::Estimator(const FilterConfig& cfg, bool smooth) : cfg_(cfg) {
+Estimator::Estimator(const FilterConfig& cfg, bool smooth, const Ekf21SmootherOptions& smooth_options)
+    : cfg_(cfg) {
   if (smooth) checkSmoothable(cfg_);
   switch (cfg_.kind) {
     case FilterKind::Ekf21:
@@ -260,7 +261,7 @@ Estimator::Estimator(const FilterConfig& cfg, bool smooth) : cfg_(cfg) {
         if (cfg_.q0) paper21_->setInitialOrientation(*cfg_.q0);
       } else {
         if (smooth) {
-          smoother_ = std::make_unique<Ekf21Smootherd>(cfg_.ekf21);
+          smoother_ = std::make_unique<Ekf21Smootherd>(cfg_.ekf21, smooth_options);
           ekf_ = &smoother_->filter();
         } else {
           ekf_own_ = std::make_unique<Ekf21d>(cfg_.ekf21);

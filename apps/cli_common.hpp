@@ -109,8 +109,10 @@ inline constexpr std::size_t kNumEstimateColumns = 27;
 /// One of the three filters behind a common per-sample interface producing output rows.
 class Estimator {
  public:
-  /// smooth: the Ekf21 runs inside an Ekf21Smoother that records every sample (compact ekf21 only).
-  explicit Estimator(const FilterConfig& cfg, bool smooth = false);
+  /// smooth: the Ekf21 runs inside an Ekf21Smoother that records every sample (compact ekf21 only),
+  /// with these options.
+  explicit Estimator(const FilterConfig& cfg, bool smooth = false,
+                     const Ekf21SmootherOptions& smooth_options = Ekf21SmootherOptions());
   /// The smoother (nullptr unless constructed with smooth).
   [[nodiscard]] Ekf21Smootherd* smoother() { return smoother_.get(); }
   /// Feed one sample (SI, body frame); dt in s (0 for the first). Returns the row's flags.

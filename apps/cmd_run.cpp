@@ -66,7 +66,7 @@ struct RunOptions {
   std::string output_columns = "all";
   unsigned jobs = 1;
   bool smooth = false;                 ///< --smooth: whole recording, forward filter then RTS backward
-  std::size_t smooth_max_samples = 0;  ///< --smooth-max-samples: 0 = no limit
+  std::size_t smooth_max_samples = 0;  ///< --smooth-max-samples: records held at once, 0 = no limit
 };
 
 // ---- output columns ---------------------------------------------------------------------------------
@@ -443,6 +443,43 @@ struct FileResult {
 
 enum class OutKind { Text, Hdf5 };
 
+/// --smooth: the kept rows (written at the end) take the smoothed estimates. smoothed_at[r] is the
+/// smoother's sample of row r (increasing; SIZE_MAX: a row the filter never saw, left as it is), raw[r]
+/// its accelerometer and magnetometer readings (lin_acc and field are recomputed from them). The
+/// smoother hands out its records segment by segment from the last (checkpointed above
+/// --smooth-max-samples) or all at once; rows are matched to them walking back from the last row.
+void applySmoothed(Ekf21Smootherd& sm, const Ekf21Params& p,
+                   std::vector<std::array<double, kNumEstimateColumns>>& rows,
+                   const std::vector<std::array<double, 6>>& raw,
+                   const std::vector<std::size_t>& smoothed_at) {
+  const double g = p.gravity, gamma_scale = 1.0 - p.gamma * p.gamma;
+  std::size_t r = rows.size();  // rows r and after are done
+  sm.smooth([&](std::size_t first, std::span<const Ekf21SmootherRecord> recs) {
+    for (; r > 0 && (smoothed_at[r - 1] == SIZE_MAX || smoothed_at[r - 1] >= first); --r) {
+      if (smoothed_at[r - 1] == SIZE_MAX) continue;
+      const Ekf21SmootherRecord& rec = recs[smoothed_at[r - 1] - first];
+      auto& out = rows[r - 1];
+      const Quat<double> q = Ekf21Smootherd::quaternionOf(rec, p);
+      const Vec3<double> rpy = quatToEuler(q);
+      out[1] = q.w();
+      out[2] = q.x();
+      out[3] = q.y();
+      out[4] = q.z();
+      for (int i = 0; i < 3; ++i) out[static_cast<std::size_t>(5 + i)] = rad2deg(rpy(i));
+      const Vec3<double> up = Ekf21Smootherd::quaternionEnuStateOf(rec).toRotationMatrix().row(2).transpose();
+      for (std::size_t i = 0; i < 3; ++i) {
+        const double bg = rec.bias_gyr[i], ba = rec.bias_acc[i], bm = rec.bias_mag[i];
+        out[8 + i] = static_cast<double>(rec.gyr[i]) - bg;
+        if (!std::isnan(out[11 + i])) out[11 + i] = raw[r - 1][i] - ba - g * up(static_cast<Eigen::Index>(i));
+        if (!std::isnan(out[14 + i])) out[14 + i] = (raw[r - 1][3 + i] - bm) / gamma_scale;
+        out[17 + i] = bg;
+        out[20 + i] = ba;
+        if (!std::isnan(out[23 + i])) out[23 + i] = bm;
+      }
+    }
+  });
+}
+
 OutKind outKind(const RunOptions& o, const std::string& out_path) {
   if (o.format_given) return lower(o.out.format) == "hdf5" ? OutKind::Hdf5 : OutKind::Text;
   const std::string ext = lower(fs::path(out_path).extension().string());
@@ -497,7 +534,9 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
   }
   RowPipe pipe(*sink, sel, !live);
   if (live) stopLiveInputOnSignal();
-  Estimator est(fc, o.smooth);
+  Ekf21SmootherOptions smooth_options;
+  smooth_options.max_records = o.smooth_max_samples;  // beyond: checkpointed (docs/ekf21.md)
+  Estimator est(fc, o.smooth, smooth_options);
   // --smooth: the rows are kept (with the raw acc and mag their lin_acc and field columns are
   // recomputed from) until the backward pass has run; `smoothed_at` is the smoother's sample of
   // each kept row (SIZE_MAX: a row the filter never saw, its time stamp being bad).
@@ -532,13 +571,6 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
         why = fmt::format("non-finite {} value (NaN/Inf)", bad_sensor);
       }
       throw src->errorHere(why + " and --on-bad-sample fail was given");
-    }
-    if (o.smooth && o.smooth_max_samples > 0 && n > o.smooth_max_samples) {
-      throw src->errorHere(fmt::format(
-          "--smooth keeps every sample in memory (about {} bytes each) and --smooth-max-samples {} is "
-          "reached; "
-          "split the recording or raise the limit",
-          Ekf21Smootherd::kBytesPerSample + sizeof(row) + 6 * sizeof(double), o.smooth_max_samples));
     }
     std::uint32_t flags = 0;
     if (!time_ok) {
@@ -600,35 +632,8 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
     progress.update(src->progress(), n);
   }
   if (o.smooth) {
-    Ekf21Smootherd& sm = *est.smoother();
-    sm.smooth();
-    const double g = fc.ekf21.gravity, gamma_scale = 1.0 - fc.ekf21.gamma * fc.ekf21.gamma;
-    for (std::size_t r = 0; r < kept_rows.size(); ++r) {
-      auto& out = kept_rows[r];
-      const std::size_t k = smoothed_at[r];
-      if (k != SIZE_MAX) {
-        const Quat<double> q = sm.quaternion(k);
-        const Vec3<double> rpy = quatToEuler(q);
-        out[1] = q.w();
-        out[2] = q.x();
-        out[3] = q.y();
-        out[4] = q.z();
-        for (int i = 0; i < 3; ++i) out[static_cast<std::size_t>(5 + i)] = rad2deg(rpy(i));
-        const Vec3<double> bg = sm.gyrBias(k), ba = sm.accBias(k), bm = sm.magBias(k);
-        const Vec3<double> up = sm.quaternionEnuState(k).toRotationMatrix().row(2).transpose();
-        const Ekf21SmootherRecord& rec = sm.record(k);
-        for (std::size_t i = 0; i < 3; ++i) {
-          const auto ii = static_cast<Eigen::Index>(i);
-          out[8 + i] = static_cast<double>(rec.gyr[i]) - bg(ii);
-          if (!std::isnan(out[11 + i])) out[11 + i] = kept_raw[r][i] - ba(ii) - g * up(ii);
-          if (!std::isnan(out[14 + i])) out[14 + i] = (kept_raw[r][3 + i] - bm(ii)) / gamma_scale;
-          out[17 + i] = bg(ii);
-          out[20 + i] = ba(ii);
-          if (!std::isnan(out[23 + i])) out[23 + i] = bm(ii);
-        }
-      }
-      pipe.push(out);
-    }
+    applySmoothed(*est.smoother(), fc.ekf21, kept_rows, kept_raw, smoothed_at);
+    for (const auto& out : kept_rows) pipe.push(out);
   }
   pipe.finish();
   progress.finish();
@@ -968,9 +973,11 @@ void registerRun(CLI::App& app) {
                 "Offline smoothing (ekf21 only): run the filter over the whole recording, then a "
                 "Rauch-Tung-Striebel pass backwards; every row then uses the samples after it too. Rows are "
                 "written at the end; memory about 0.8 kB per sample (docs/ekf21.md)");
-  sub->add_option("--smooth-max-samples", o->smooth_max_samples,
-                  "With --smooth: refuse a recording of more samples than this (exit 3 naming the line), "
-                  "0 = no limit")
+  sub->add_option(
+         "--smooth-max-samples", o->smooth_max_samples,
+         "With --smooth: most samples whose records (0.5 kB each) are held at once; a longer "
+         "recording is smoothed by the checkpointed two-pass scheme (a filter snapshot every N "
+         "samples, about 0.1 kB per sample kept, one more forward pass; docs/ekf21.md). 0 = no limit")
       ->default_str("0");
   sub->add_flag("-q,--quiet", o->quiet, "No summary on stderr");
   sub->add_flag("--no-progress", o->no_progress, "No progress bar (it is only shown on a terminal anyway)");

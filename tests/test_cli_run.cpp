@@ -550,9 +550,14 @@ TEST(CliEvalSmooth, DatasetModeScoresTheSmoother) {
   expectContains(bad.err, "--smooth needs --filter ekf21");
 }
 
-TEST(CliRunSmooth, SampleLimitIsAClearDataError) {
-  const Result r = run("run " + q(sim9()) + " -q --smooth --smooth-max-samples 100 -o -");
-  EXPECT_EQ(r.rc, 3);
-  expectContains(r.err, "--smooth-max-samples 100");
-  expectContains(r.err, "bytes each");
+TEST(CliRunSmooth, CheckpointedAboveTheSampleLimitWritesTheSameRows) {
+  // above --smooth-max-samples the checkpointed scheme runs: the same bytes out
+  const Result full = run("run " + q(sim9()) + " -q --smooth -o -");
+  const Result cp = run("run " + q(sim9()) + " -q --smooth --smooth-max-samples 100 -o -");
+  ASSERT_EQ(full.rc, 0) << full.err;
+  ASSERT_EQ(cp.rc, 0) << cp.err;
+  EXPECT_GT(lines(full.out).size(), 300u);
+  EXPECT_EQ(cp.out, full.out);
+  const Result plain = run("run " + q(sim9()) + " -q -o -");
+  EXPECT_NE(plain.out, full.out);
 }

@@ -6,7 +6,10 @@
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <limits>
 #include <numbers>
+#include <span>
 #include <stdexcept>
 #include <vector>
 
@@ -238,4 +241,161 @@ TEST(Ekf21Smoother, FloatFilterSmoothsToo) {
   }
   std::printf("float filter, smoothed RMSE after 3 s: %.3f deg\n", std::sqrt(s / n));
   EXPECT_LT(std::sqrt(s / n), 1.0);
+}
+
+namespace {
+
+// 10,000 samples of the moving-start recording with a rejected sample, a long gap (which cuts the
+// chain) and a sample on each side of segment boundaries of K = 257, fed as the smoother's inputs.
+template <typename T>
+std::vector<Ekf21SmootherInput<T>> checkpointInputs() {
+  const SimResult sim = movingStart(10000.0 / simScenario("brisk").rate_hz + 1.0);
+  const double dt = 1.0 / sim.config.rate_hz;
+  std::vector<Ekf21SmootherInput<T>> v(10000);
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const auto& s = sim.imu.at(i);
+    v[i].gyr = s.gyr_body.cast<T>();
+    v[i].acc = s.acc_body.cast<T>();
+    v[i].mag = s.mag_body.cast<T>();
+    v[i].dt = i == 0 ? T(0) : T(i == 6000 ? 2.0 : dt);
+  }
+  v[257 * 4].gyr = Vec3<T>::Constant(std::numeric_limits<T>::quiet_NaN());  // first of a segment
+  v[257 * 9 - 1].acc = Vec3<T>::Constant(std::numeric_limits<T>::quiet_NaN());
+  for (std::size_t i = 8000; i < 8100; ++i) v[i].has_mag = false;  // 6D updates
+  return v;
+}
+
+template <typename T>
+class VectorSource final : public Ekf21SmootherSource<T> {
+ public:
+  explicit VectorSource(const std::vector<Ekf21SmootherInput<T>>& v) : v_(v) {}
+  [[nodiscard]] std::size_t size() const override { return v_.size(); }
+  void read(std::size_t first, std::span<Ekf21SmootherInput<T>> out) const override {
+    ++reads;
+    for (std::size_t j = 0; j < out.size(); ++j) out[j] = v_.at(first + j);
+  }
+  mutable std::size_t reads = 0;
+
+ private:
+  const std::vector<Ekf21SmootherInput<T>>& v_;
+};
+
+bool sameRecord(const Ekf21SmootherRecord& a, const Ekf21SmootherRecord& b) {
+  return std::memcmp(&a, &b, sizeof(a)) == 0;
+}
+
+// The checkpointed scheme (through Ekf21Smoother with max_records and through
+// ekf21SmoothCheckpointed with a source) against the all-in-memory smoother, byte for byte.
+template <typename T>
+void checkpointedIsBitIdentical(bool covariance) {
+  const std::vector<Ekf21SmootherInput<T>> in = checkpointInputs<T>();
+  const std::size_t n = in.size(), K = 257;
+  Ekf21SmootherOptions o;
+  o.covariance = covariance;
+  Ekf21Smoother<T> full(Ekf21Params(), o);
+  for (const auto& s : in) full.update(s);
+  ASSERT_FALSE(full.checkpointed());
+  full.smooth();
+  ASSERT_GE(full.segments(), 2u);
+
+  o.max_records = K;
+  Ekf21Smoother<T> cp(Ekf21Params(), o);
+  for (const auto& s : in) cp.update(s);
+  ASSERT_TRUE(cp.checkpointed());
+  EXPECT_EQ(cp.size(), n);
+  EXPECT_EQ(cp.segments(), full.segments());
+  EXPECT_EQ(cp.filter().getState().P, full.filter().getState().P);
+  EXPECT_THROW(cp.smooth(), std::logic_error);
+  EXPECT_THROW((void)cp.quaternion(0), std::out_of_range);
+  std::vector<bool> seen(n, false);
+  std::size_t calls = 0, prev_first = n, differ = 0;
+  cp.smooth([&](std::size_t first, std::span<const Ekf21SmootherRecord> recs) {
+    ++calls;
+    EXPECT_LT(first, prev_first);  // the last segment first
+    EXPECT_EQ(first % K, 0u);
+    EXPECT_LE(recs.size(), K);
+    prev_first = first;
+    for (std::size_t j = 0; j < recs.size(); ++j) {
+      seen.at(first + j) = true;
+      differ += sameRecord(recs[j], full.record(first + j)) ? 0 : 1;
+    }
+  });
+  EXPECT_EQ(calls, (n + K - 1) / K);
+  EXPECT_EQ(differ, 0u);
+  EXPECT_EQ(std::count(seen.begin(), seen.end(), false), 0);
+
+  const VectorSource<T> src(in);
+  Ekf21SmootherForward<T> fw;
+  differ = 0;
+  const std::size_t bytes = ekf21SmoothCheckpointed(fw, src, K, o, [&](std::size_t first, auto recs) {
+    for (std::size_t j = 0; j < recs.size(); ++j)
+      differ += sameRecord(recs[j], full.record(first + j)) ? 0 : 1;
+  });
+  EXPECT_EQ(differ, 0u);
+  EXPECT_EQ(src.reads, 2 * ((n + K - 1) / K));  // each segment read twice
+  EXPECT_EQ(fw.filter.getState().P, full.filter().getState().P);
+  const std::size_t expect = ((n + K - 1) / K) * sizeof(Ekf21SmootherForward<T>) +
+                             K * (sizeof(Ekf21SmootherRecord) + sizeof(Ekf21SmootherInput<T>));
+  std::printf(
+      "checkpointed, K = %zu over %zu samples: %zu bytes held (%zu per checkpoint); all in memory %zu\n", K,
+      n, bytes, sizeof(Ekf21SmootherForward<T>), full.memoryBytes());
+  EXPECT_EQ(bytes, expect);
+  EXPECT_LT(bytes, full.memoryBytes() / 4);
+}
+
+}  // namespace
+
+TEST(Ekf21SmootherCheckpointed, BitIdenticalDouble) { checkpointedIsBitIdentical<double>(false); }
+TEST(Ekf21SmootherCheckpointed, BitIdenticalFloat) { checkpointedIsBitIdentical<float>(false); }
+TEST(Ekf21SmootherCheckpointed, BitIdenticalWithCovariance) { checkpointedIsBitIdentical<double>(true); }
+
+TEST(Ekf21SmootherCheckpointed, ShortRecordingStaysInMemory) {
+  const std::vector<Ekf21SmootherInput<double>> in = checkpointInputs<double>();
+  Ekf21SmootherOptions o;
+  o.max_records = in.size();
+  Ekf21Smootherd sm(Ekf21Params(), o);
+  for (const auto& s : in) sm.update(s);
+  EXPECT_FALSE(sm.checkpointed());
+  std::size_t calls = 0;
+  sm.smooth([&](std::size_t first, std::span<const Ekf21SmootherRecord> recs) {
+    ++calls;
+    EXPECT_EQ(first, 0u);
+    EXPECT_EQ(recs.size(), in.size());
+  });
+  EXPECT_EQ(calls, 1u);
+  EXPECT_TRUE(sm.quaternion(5000).coeffs().allFinite());  // the getters still work
+  Ekf21SmootherForward<double> fw;
+  EXPECT_THROW(ekf21SmoothCheckpointed(fw, VectorSource<double>(in), 0, o, [](std::size_t, auto) {}),
+               std::invalid_argument);
+}
+
+TEST(Ekf21SmootherCheckpointed, BatchCallBitIdentical) {
+  const std::vector<Ekf21SmootherInput<float>> v = checkpointInputs<float>();
+  const std::size_t n = v.size();
+  std::vector<float> gyr(3 * n), acc(3 * n), mag(3 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      gyr[3 * i + j] = v[i].gyr(j);
+      acc[3 * i + j] = v[i].acc(j);
+      mag[3 * i + j] = v[i].mag(j);
+    }
+  }
+  const Ekf21BatchInput<float> in{gyr, acc, mag, {}, v[1].dt};
+  auto runBatch = [&](std::size_t max_records, std::vector<float>* quat, std::vector<float>* lin) {
+    quat->assign(4 * n, 0.f);
+    lin->assign(3 * n, 0.f);
+    Ekf21BatchOutput<float> out;
+    out.quat = *quat;
+    out.lin_acc_body = *lin;
+    Ekf21SmootherOptions o;
+    o.max_records = max_records;
+    Ekf21f f;
+    ekf21SmoothBatch(f, in, out, o);
+    return f.getState().P;
+  };
+  std::vector<float> qa, la, qb, lb;
+  const auto Pa = runBatch(0, &qa, &la), Pb = runBatch(257, &qb, &lb);
+  EXPECT_EQ(Pa, Pb);
+  EXPECT_EQ(std::memcmp(qa.data(), qb.data(), qa.size() * sizeof(float)), 0);
+  EXPECT_EQ(std::memcmp(la.data(), lb.data(), la.size() * sizeof(float)), 0);
 }
