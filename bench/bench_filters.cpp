@@ -172,19 +172,33 @@ void BM_Ekf21Batch(benchmark::State& state) {
 /// backward pass (smooth(), with the smoothed covariance when `cov`) and the smoothed quaternion of
 /// every sample. ekf21/smooth/.../double against ekf21/batch/double is the cost of smoothing relative to
 /// the forward filter alone.
-template <typename T, bool kBackward, bool kCov>
+/// kSegment > 0: options.max_records = kSegment, the checkpointed scheme with segments of that many
+/// samples (the smoothed quaternions then come from smooth(sink)).
+template <typename T, bool kBackward, bool kCov, std::size_t kSegment = 0>
 void BM_Ekf21Smooth(benchmark::State& state) {
   const Recording<T>& rec = recording<T>();
   const std::size_t n = rec.size();
   std::vector<T> quat(4 * n);
   Ekf21SmootherOptions opt;
   opt.covariance = kCov;
+  opt.max_records = kSegment;
   const auto t0 = std::chrono::steady_clock::now();
   const double cpu0 = threadCpuNs();
   for (auto _ : state) {
     Ekf21Smoother<T> sm(Ekf21Params(), opt);
     sm.reserve(n);
     for (std::size_t i = 0; i < n; ++i) sm.update(rec.gyr[i], rec.acc[i], rec.mag[i], i == 0 ? T(0) : rec.dt);
+    if (kBackward && sm.checkpointed()) {
+      sm.smooth([&](std::size_t first, std::span<const Ekf21SmootherRecord> recs) {
+        for (std::size_t j = 0; j < recs.size(); ++j) {
+          const Quat<T> q = Ekf21Smoother<T>::quaternionOf(recs[j], sm.filter().params());
+          quat[4 * (first + j)] = q.w();
+          quat[4 * (first + j) + 3] = q.z();
+        }
+      });
+      benchmark::DoNotOptimize(quat.data());
+      continue;
+    }
     if (kBackward) sm.smooth();
     for (std::size_t i = 0; i < n; ++i) {
       const Quat<T> q = sm.quaternion(i);
@@ -336,6 +350,9 @@ BENCHMARK(BM_Ekf21Smooth<double, true, false>)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Ekf21Smooth<double, true, true>)
     ->Name("ekf21/smooth/forward_backward_cov/double")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Ekf21Smooth<double, true, false, 1000>)
+    ->Name("ekf21/smooth/checkpointed1000/double")
     ->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();
