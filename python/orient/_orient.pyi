@@ -85,11 +85,13 @@ class Ekf21:
         mag_mask: Optional[ArrayLike] = None,
         *,
         smooth: bool = False,
+        smooth_max_records: int = 0,
     ) -> Dict[str, np.ndarray]:
         """(N,3) float64 C-contiguous inputs; acc_mask / mag_mask (N,) booleans, False = no sample of
         that sensor in the row (NaN rows are absent too); returns quat, euler_deg, rate, lin_acc,
         field, bias_gyr, bias_acc, bias_mag (float64) and flags (uint32). smooth=True: forward
-        filter, then Rauch-Tung-Striebel smoothing over the whole batch."""
+        filter, then Rauch-Tung-Striebel smoothing over the whole batch; smooth_max_records=K > 0:
+        checkpointed above K samples (same result, memory for K records and N/K snapshots)."""
     def set_initial_orientation(self, q: ArrayLike, sigma: float = 0.2) -> None: ...
     def reset(self) -> None: ...
     def get_state(self) -> Ekf21State: ...

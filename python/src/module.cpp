@@ -373,7 +373,7 @@ std::optional<MaskArr> maskOptional(py::handle obj, const char* name, py::ssize_
 }
 
 py::dict ekfBatch(PyEkf21& self, py::handle gyr, py::handle acc, py::handle mag, py::handle t,
-                  py::handle acc_mask, py::handle mag_mask, bool smooth) {
+                  py::handle acc_mask, py::handle mag_mask, bool smooth, std::size_t smooth_max_records) {
   const BatchIn b = batchIn(gyr, acc, mag, t);
   const std::optional<MaskArr> am = maskOptional(acc_mask, "acc_mask", b.n);
   const std::optional<MaskArr> mm = maskOptional(mag_mask, "mag_mask", b.n);
@@ -399,7 +399,9 @@ py::dict ekfBatch(PyEkf21& self, py::handle gyr, py::handle acc, py::handle mag,
     py::gil_scoped_release release;
     std::lock_guard<std::mutex> lock(self.mu);
     if (smooth) {
-      orient::ekf21SmoothBatch(self.f, in, out);
+      orient::Ekf21SmootherOptions so;
+      so.max_records = smooth_max_records;
+      orient::ekf21SmoothBatch(self.f, in, out, so);
     } else {
       self.f.updateBatch(in, out);
     }
@@ -1280,6 +1282,7 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
   ekf.def(
       "update_batch", &ekfBatch, "gyr"_a, "acc"_a, "mag"_a = py::none(), "t"_a = py::none(),
       "acc_mask"_a = py::none(), "mag_mask"_a = py::none(), py::kw_only(), "smooth"_a = false,
+      "smooth_max_records"_a = 0,
       (std::string(kBatchDoc) +
        "acc_mask, mag_mask: None or (N,) booleans, False where the row has no sample of that sensor (its "
        "correction is skipped; NaN rows are absent too). A row whose gyr is NaN holds its acc/mag for the "
@@ -1287,7 +1290,9 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
        "smooth=True: offline smoothing of the whole batch (the filter forward from its current state, "
        "then Rauch-Tung-Striebel backward, docs/ekf21.md): every row also uses the samples after it; the "
        "filter is left in the state after the last sample, as without smoothing. About 0.5 kB of memory "
-       "per sample while it runs.\n" +
+       "per sample while it runs; with smooth_max_records=K > 0 a longer batch is smoothed by the "
+       "checkpointed two-pass scheme instead (a filter snapshot every K samples, K records at a time, "
+       "the same result, one more forward pass).\n" +
        "\nReturns {'quat': (N,4) [w x y z], 'euler_deg': (N,3) roll/pitch/yaw [deg], 'rate': (N,3) unbiased "
        "angular rate [rad/s], 'lin_acc': (N,3) [m/s²] gravity removed, 'field': (N,3) [µT], 'bias_gyr' "
        "[rad/s], 'bias_acc' [m/s²], 'bias_mag' [µT] (N,3) sensor frame ('field' and 'bias_mag' NaN on "

@@ -39,3 +39,13 @@ def test_smooth_bad_sizes_are_value_errors(sim):
     f = orient.Ekf21(rate=sim["rate"])
     with pytest.raises(ValueError):
         f.update_batch(sim["gyr"][:10], sim["acc"][:9], smooth=True)
+
+
+def test_checkpointed_smoothing_gives_the_same_arrays(sim):
+    rate = sim["rate"]
+    full = orient.Ekf21(rate=rate).update_batch(sim["gyr"], sim["acc"], sim["mag"], smooth=True)
+    cp = orient.Ekf21(rate=rate).update_batch(sim["gyr"], sim["acc"], sim["mag"], smooth=True,
+                                              smooth_max_records=97)
+    assert len(sim["gyr"]) > 10 * 97
+    for k in ("quat", "euler_deg", "rate", "lin_acc", "field", "bias_gyr", "bias_mag", "flags"):
+        assert np.array_equal(full[k], cp[k], equal_nan=k != "flags"), k
