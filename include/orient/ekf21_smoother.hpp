@@ -5,8 +5,11 @@
 // copies, from the public state, what the backward pass needs (Ekf21SmootherRecord: the posterior
 // state and covariance, and the gyroscope sample and dt that recompute the transition into the
 // sample). The backward pass relinearises nothing: F and Q are recomputed at the forward pass's
-// linearisation points. A filter that is not smoothed pays nothing. docs/ekf21.md ("Offline
-// smoothing") gives the equations, the memory figures and where the chain of samples is cut.
+// linearisation points. A filter that is not smoothed pays nothing. For a recording too long to
+// keep every record, the checkpointed two-pass scheme (Ekf21SmootherOptions::max_records,
+// ekf21SmoothCheckpointed) keeps a copy of the forward pass every K samples and regenerates each
+// segment's records in the backward pass. docs/ekf21.md ("Offline smoothing") gives the
+// equations, the memory figures and where the chain of samples is cut.
 #pragma once
 
 #include <Eigen/Core>
