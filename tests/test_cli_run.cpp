@@ -561,3 +561,22 @@ TEST(CliRunSmooth, CheckpointedAboveTheSampleLimitWritesTheSameRows) {
   const Result plain = run("run " + q(sim9()) + " -q -o -");
   EXPECT_NE(plain.out, full.out);
 }
+
+TEST(CliRunSmooth, CheckpointedWithSkippedRowsAndEvery) {
+  // rows the filter never sees (a repeated time stamp, a NaN) and --every 3 map rows to samples
+  // unevenly: the rows still take the smoothed estimates of their own samples
+  std::vector<std::string> rows = lines(slurp(sim9()));
+  ASSERT_GT(rows.size(), 600u);
+  rows.insert(rows.begin() + 400, rows[399]);  // row 399 repeats t: skipped, not filtered, written
+  rows[250] = "2.49,nan,0,0,0,0,9.8,20,0,-40";
+  const fs::path f = tmpDir() / "smooth_skips.csv";
+  std::string text;
+  for (const auto& r : rows) text += r + "\n";
+  writeFile(f, text);
+  const Result full = run("run " + q(f) + " -q --smooth --every 3 -o -");
+  const Result cp = run("run " + q(f) + " -q --smooth --every 3 --smooth-max-samples 37 -o -");
+  ASSERT_EQ(full.rc, 0) << full.err;
+  ASSERT_EQ(cp.rc, 0) << cp.err;
+  EXPECT_GT(lines(full.out).size(), 300u);
+  EXPECT_EQ(cp.out, full.out);
+}
