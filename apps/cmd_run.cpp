@@ -973,11 +973,11 @@ void registerRun(CLI::App& app) {
                 "Offline smoothing (ekf21 only): run the filter over the whole recording, then a "
                 "Rauch-Tung-Striebel pass backwards; every row then uses the samples after it too. Rows are "
                 "written at the end; memory about 0.8 kB per sample (docs/ekf21.md)");
-  sub->add_option(
-         "--smooth-max-samples", o->smooth_max_samples,
-         "With --smooth: most samples whose records (0.5 kB each) are held at once; a longer "
-         "recording is smoothed by the checkpointed two-pass scheme (a filter snapshot every N "
-         "samples, about 0.1 kB per sample kept, one more forward pass; docs/ekf21.md). 0 = no limit")
+  sub->add_option("--smooth-max-samples", o->smooth_max_samples,
+                  "With --smooth: most samples whose records (0.5 kB each) are held at once; a longer "
+                  "recording is smoothed by the checkpointed two-pass scheme (a filter snapshot every N "
+                  "samples and 88 bytes of input per sample instead of the records; the same rows, one more "
+                  "forward pass; docs/ekf21.md). 0 = no limit")
       ->default_str("0");
   sub->add_flag("-q,--quiet", o->quiet, "No summary on stderr");
   sub->add_flag("--no-progress", o->no_progress, "No progress bar (it is only shown on a terminal anyway)");
