@@ -581,9 +581,33 @@ TEST(CliEvalSmooth, DatasetModeScoresTheSmoother) {
   expectContains(bad.err, "--smooth needs --filter ekf21");
 }
 
-TEST(CliRunSmooth, SampleLimitIsAClearDataError) {
-  const Result r = run("run " + q(sim9()) + " -q --smooth --smooth-max-samples 100 -o -");
-  EXPECT_EQ(r.rc, 3);
-  expectContains(r.err, "--smooth-max-samples 100");
-  expectContains(r.err, "bytes each");
+TEST(CliRunSmooth, CheckpointedAboveTheSampleLimitWritesTheSameRows) {
+  // above --smooth-max-samples the checkpointed scheme runs: the same bytes out
+  const Result full = run("run " + q(sim9()) + " -q --smooth -o -");
+  const Result cp = run("run " + q(sim9()) + " -q --smooth --smooth-max-samples 100 -o -");
+  ASSERT_EQ(full.rc, 0) << full.err;
+  ASSERT_EQ(cp.rc, 0) << cp.err;
+  EXPECT_GT(lines(full.out).size(), 300u);
+  EXPECT_EQ(cp.out, full.out);
+  const Result plain = run("run " + q(sim9()) + " -q -o -");
+  EXPECT_NE(plain.out, full.out);
+}
+
+TEST(CliRunSmooth, CheckpointedWithSkippedRowsAndEvery) {
+  // rows the filter never sees (a repeated time stamp, a NaN) and --every 3 map rows to samples
+  // unevenly: the rows still take the smoothed estimates of their own samples
+  std::vector<std::string> rows = lines(slurp(sim9()));
+  ASSERT_GT(rows.size(), 600u);
+  rows.insert(rows.begin() + 400, rows[399]);  // row 399 repeats t: skipped, not filtered, written
+  rows[250] = "2.49,nan,0,0,0,0,9.8,20,0,-40";
+  const fs::path f = tmpDir() / "smooth_skips.csv";
+  std::string text;
+  for (const auto& r : rows) text += r + "\n";
+  writeFile(f, text);
+  const Result full = run("run " + q(f) + " -q --smooth --every 3 -o -");
+  const Result cp = run("run " + q(f) + " -q --smooth --every 3 --smooth-max-samples 37 -o -");
+  ASSERT_EQ(full.rc, 0) << full.err;
+  ASSERT_EQ(cp.rc, 0) << cp.err;
+  EXPECT_GT(lines(full.out).size(), 300u);
+  EXPECT_EQ(cp.out, full.out);
 }
