@@ -251,95 +251,36 @@ std::string estimateColumnsHelp() {
          "bias_gyr). See docs/cli.md.\n";
 }
 
-Estimator::Estimator(const FilterConfig& cfg, bool smooth) : cfg_(cfg) {
-  if (smooth) checkSmoothable(cfg_);
-  switch (cfg_.kind) {
-    case FilterKind::Ekf21:
-      if (cfg_.ekf21.model == Ekf21Model::Paper21) {
-        paper21_ = std::make_unique<Paper21d>(cfg_.ekf21, cfg_.paper21);
-        if (cfg_.q0) paper21_->setInitialOrientation(*cfg_.q0);
-      } else {
-        if (smooth) {
-          smoother_ = std::make_unique<Ekf21Smootherd>(cfg_.ekf21);
-          ekf_ = &smoother_->filter();
-        } else {
-          ekf_own_ = std::make_unique<Ekf21d>(cfg_.ekf21);
-          ekf_ = ekf_own_.get();
-        }
-        if (cfg_.q0) ekf_->setInitialOrientation(*cfg_.q0);
-      }
-      break;
-    case FilterKind::Madgwick:
-      madgwick_ = std::make_unique<Madgwick<double>>(cfg_.madgwick);
-      if (cfg_.q0) madgwick_->setQuaternion(cfg_.frame == Frame::NED ? nedToEnu(*cfg_.q0) : *cfg_.q0);
-      break;
-    case FilterKind::Mahony:
-      mahony_ = std::make_unique<Mahony<double>>(cfg_.mahony);
-      if (cfg_.q0) mahony_->setQuaternion(cfg_.frame == Frame::NED ? nedToEnu(*cfg_.q0) : *cfg_.q0);
-      break;
-  }
+namespace {
+
+orient::FilterConfig libraryConfig(const FilterConfig& cfg, bool smooth) {
+  if (smooth) checkSmoothable(cfg);
+  orient::FilterConfig c;
+  c.kind = cfg.kind;
+  c.ekf = cfg.ekf21;
+  c.paper21 = cfg.paper21;
+  c.madgwick = cfg.madgwick;
+  c.mahony = cfg.mahony;
+  c.smooth = smooth;
+  return c;
+}
+
+}  // namespace
+
+Estimator::Estimator(const FilterConfig& cfg, bool smooth) : cfg_(cfg), filter_(libraryConfig(cfg, smooth)) {
+  if (cfg_.q0) filter_.setInitialOrientation(*cfg_.q0);
 }
 
 std::uint32_t Estimator::update(const ImuSample& s, double dt) {
-  std::uint32_t flags = 0;
-  if (smoother_) {
-    flags = s.has_mag ? smoother_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
-                      : smoother_->update(s.gyr_body, s.acc_body, dt);
-  } else if (ekf_) {
-    flags = s.has_mag ? ekf_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
-                      : ekf_->update(s.gyr_body, s.acc_body, dt);
-  } else if (paper21_) {
-    flags = s.has_mag ? paper21_->update(s.gyr_body, s.acc_body, s.mag_body, dt)
-                      : paper21_->update(s.gyr_body, s.acc_body, dt);
-  } else {
-    // the baselines have no multi-rate input: a row without a magnetometer reading is a 6D update,
-    // one without a gyroscope or accelerometer reading is skipped
-    const bool finite = s.gyr_body.allFinite() && s.acc_body.allFinite();
-    const bool mag = s.has_mag && s.mag_body.allFinite();
-    if (!finite) {
-      flags = kFlagRejected;
-    } else if (madgwick_) {
-      if (mag) {
-        madgwick_->update(s.gyr_body, s.acc_body, s.mag_body, dt);
-      } else {
-        madgwick_->update(s.gyr_body, s.acc_body, dt);
-      }
-    } else {
-      if (mag) {
-        mahony_->update(s.gyr_body, s.acc_body, s.mag_body, dt);
-      } else {
-        mahony_->update(s.gyr_body, s.acc_body, dt);
-      }
-    }
-    if (finite) last_gyr_ = s.gyr_body;
-    if (!mag) flags |= kFlagNoMag;
-  }
-  last_flags_ = flags;
-  return flags;
+  return filter_.updateRow(s.gyr_body, s.acc_body, s.has_mag ? &s.mag_body : nullptr, dt);
 }
 
-std::uint32_t Estimator::skip(bool has_mag) {
-  std::uint32_t f = kFlagRejected | (has_mag ? 0u : std::uint32_t(kFlagNoMag));
-  if (ekf_ && !ekf_->getState().init_done) f |= kFlagInitialising;
-  if (paper21_ && !paper21_->getState().init_done) f |= kFlagInitialising;
-  last_flags_ = f;
-  return f;
-}
+std::uint32_t Estimator::skip(bool has_mag) { return filter_.skipFlags(has_mag); }
 
 void Estimator::fillRow(std::span<double, kNumEstimateColumns> row, std::uint32_t flags) const {
-  Quat<double> q;
-  Vec3<double> rpy;
-  if (ekf_) {
-    q = ekf_->quaternion();
-    rpy = ekf_->eulerRad();
-  } else if (paper21_) {
-    q = paper21_->quaternion();
-    rpy = paper21_->eulerRad();
-  } else {
-    const Quat<double> q_enu = madgwick_ ? madgwick_->quaternion() : mahony_->quaternion();
-    q = canonical(cfg_.frame == Frame::NED ? enuToNed(q_enu) : q_enu);
-    rpy = quatToEuler(q);
-  }
+  // Ekf21 and Paper21 report w >= 0 already; the baselines' sign is made canonical here
+  const Quat<double> q = canonical(filter_.quaternion());
+  const Vec3<double> rpy = filter_.eulerRad();
   row[1] = q.w();
   row[2] = q.x();
   row[3] = q.y();
@@ -350,33 +291,13 @@ void Estimator::fillRow(std::span<double, kNumEstimateColumns> row, std::uint32_
     row[at + 1] = v(1);
     row[at + 2] = v(2);
   };
-  const Vec3<double> nan3 = Vec3<double>::Constant(kNaN);
-  if (ekf_) {
-    const bool no_mag = (ekf_->flags() & kFlagNoMag) != 0;
-    put(8, ekf_->rate());
-    put(11, ekf_->linAcc());
-    put(14, no_mag ? nan3 : ekf_->field());
-    put(17, ekf_->gyrBias());
-    put(20, ekf_->accBias());
-    put(23, no_mag ? nan3 : ekf_->magBias());
-  } else if (paper21_) {
-    const bool no_mag = (paper21_->flags() & kFlagNoMag) != 0;
-    put(8, paper21_->rate());
-    put(11, paper21_->linAcc());
-    put(14, no_mag ? nan3 : paper21_->field());
-    put(17, paper21_->gyrBias());
-    put(20, paper21_->accBias());
-    put(23, no_mag ? nan3 : paper21_->magBias());
-  } else if (mahony_) {
-    put(8, last_gyr_ - mahony_->gyrBias());
-    put(11, nan3);
-    put(14, nan3);
-    put(17, mahony_->gyrBias());
-    put(20, nan3);
-    put(23, nan3);
-  } else {
-    for (std::size_t i = 8; i < 26; ++i) row[i] = kNaN;
-  }
+  const FilterEstimates e = filter_.estimates();
+  put(8, e.rate);
+  put(11, e.lin_acc);
+  put(14, e.field);
+  put(17, e.bias_gyr);
+  put(20, e.bias_acc);
+  put(23, e.bias_mag);
   row[26] = static_cast<double>(flags);
 }
 
@@ -384,8 +305,9 @@ std::string Estimator::finalStateSummary() const {
   std::array<double, kNumEstimateColumns> r{};
   fillRow(r, 0);
   // a slower magnetometer: the last row may have had no reading, the bias estimate is still there
-  if (ekf_ && std::isnan(r[23]) && ekf_->getState().mag_seen)
-    for (int i = 0; i < 3; ++i) r[static_cast<std::size_t>(23 + i)] = ekf_->magBias()(i);
+  const Ekf21d* ekf = filter_.ekf21();
+  if (ekf != nullptr && std::isnan(r[23]) && ekf->getState().mag_seen)
+    for (int i = 0; i < 3; ++i) r[static_cast<std::size_t>(23 + i)] = ekf->magBias()(i);
   const char* frame = cfg_.frame == Frame::NED ? "NED" : "ENU";
   std::string s = fmt::format(
       "  final orientation (sensor-to-{}): q = [{:.4f} {:.4f} {:.4f} {:.4f}] (w x y z); roll {:.2f}°, pitch "

@@ -24,6 +24,7 @@
 #include "orient/ekf21.hpp"
 #include "orient/ekf21_smoother.hpp"
 #include "orient/evaluate.hpp"
+#include "orient/filter.hpp"
 #include "orient/io.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
@@ -106,13 +107,13 @@ const std::vector<std::string>& estimateColumns(bool legacy = false);
 std::string estimateColumnsHelp();
 inline constexpr std::size_t kNumEstimateColumns = 27;
 
-/// One of the three filters behind a common per-sample interface producing output rows.
+/// The configured filter (AnyFilter) producing the output rows of `orient run`.
 class Estimator {
  public:
   /// smooth: the Ekf21 runs inside an Ekf21Smoother that records every sample (compact ekf21 only).
   explicit Estimator(const FilterConfig& cfg, bool smooth = false);
   /// The smoother (nullptr unless constructed with smooth).
-  [[nodiscard]] Ekf21Smootherd* smoother() { return smoother_.get(); }
+  [[nodiscard]] Ekf21Smootherd* smoother() { return filter_.smoother(); }
   /// Feed one sample (SI, body frame); dt in s (0 for the first). Returns the row's flags.
   std::uint32_t update(const ImuSample& s, double dt);
   /// A sample skipped without calling the filter: flags = kFlagRejected plus the sticky bits.
@@ -126,14 +127,7 @@ class Estimator {
 
  private:
   FilterConfig cfg_;
-  std::unique_ptr<Ekf21d> ekf_own_;
-  std::unique_ptr<Ekf21Smootherd> smoother_;
-  Ekf21d* ekf_ = nullptr;  ///< ekf_own_ or the smoother's filter
-  std::unique_ptr<Paper21d> paper21_;
-  std::unique_ptr<Madgwick<double>> madgwick_;
-  std::unique_ptr<Mahony<double>> mahony_;
-  Vec3<double> last_gyr_ = Vec3<double>::Zero();
-  std::uint32_t last_flags_ = kFlagInitialising;
+  AnyFilter filter_;
 };
 
 // ---- input -------------------------------------------------------------------------------------------

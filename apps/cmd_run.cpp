@@ -449,6 +449,352 @@ OutKind outKind(const RunOptions& o, const std::string& out_path) {
   return (ext == ".h5" || ext == ".hdf5" || ext == ".he5") ? OutKind::Hdf5 : OutKind::Text;
 }
 
+/// One run's output: the text or HDF5 sink of the selected columns.
+std::unique_ptr<Sink> makeSink(const RunOptions& o, const FilterConfig& fc, const Selection& sel,
+                               const SampleSource& src, OutputTarget& target, OutKind kind) {
+  if (kind == OutKind::Hdf5) {
+    std::vector<std::pair<std::string, std::string>> attrs = {
+        {"source", src.name()},
+        {"filter", std::string(filterName(fc.kind))},
+        {"frame", std::string(fc.frame == Frame::NED ? "NED" : "ENU")},
+        {"quaternion", "Hamilton [w x y z], sensor-to-earth"},
+        {"flags_doc", "bit mask per row: the kFlag bits of include/orient/ekf21.hpp (docs/cli.md)"}};
+    return std::make_unique<Hdf5Sink>(target.writePath(), sel.datasets, std::move(attrs), target.name());
+  }
+  const int precision = parsePrecision(o.precision);
+  const bool time_in_seconds = o.in.rate_hz > 0 || parseTimeUnit(o.in.time_unit) == TimeUnit::Sec;
+  WriteOptions w;
+  w.flush_each_row = src.live();
+  w.significant_digits.assign(sel.index.size(), precision);
+  // t: with --precision N, or converted from ms/us/ns, 15 significant digits (123466 ms → 123.466,
+  // where the exact double reads 123.46600000000001); flags: always the exact integer
+  if (sel.time_at != SIZE_MAX)
+    w.significant_digits[sel.time_at] = (precision > 0 || !time_in_seconds) ? std::max(15, precision) : 0;
+  if (sel.flags_at != SIZE_MAX) w.significant_digits[sel.flags_at] = 0;
+  return std::make_unique<TextSink>(
+      makeRowWriter(parseOutputFormat(lower(o.out.format)), target.stream(), sel.names, w, target.name()));
+}
+
+/// What was read, accepted and flagged over one run's rows (for the summary).
+struct RowStats {
+  explicit RowStats(double nominal_dt) : ts(nominal_dt) {}
+
+  TimeStats ts;  ///< intervals between gyroscope samples
+  std::size_t n = 0, written = 0, out_rows = 0;
+  std::size_t bad_time_nonfinite = 0, bad_time_order = 0, filter_rejected = 0;
+  std::array<std::size_t, 3> nonfinite{0, 0, 0};  // gyr, acc, mag
+  std::array<std::size_t, 12> flag_counts{};
+  std::array<SensorCount, 3> sensor_counts{};       // gyr, acc, mag
+  std::array<std::size_t, 3> absent_rows{0, 0, 0};  // rows without gyr, acc, mag
+  double t_first = std::numeric_limits<double>::quiet_NaN(), t_last = t_first;
+  double t_prev = 0, t_prev_gyr = 0;
+  bool have_prev = false, have_prev_gyr = false;
+
+  /// A usable time stamp: finite and after the previous accepted one.
+  [[nodiscard]] bool timeOk(double t) const { return std::isfinite(t) && (!have_prev || t > t_prev); }
+  [[nodiscard]] double dtTo(double t) const { return have_prev ? t - t_prev : 0.0; }
+  void countBadTime(double t) { (std::isfinite(t) ? bad_time_order : bad_time_nonfinite) += 1; }
+
+  /// A row with a usable time stamp, after the filter's update (flags) of it.
+  void countAccepted(const ImuSample& s, std::uint32_t flags, bool bad_sensor, const SampleSource& src) {
+    const bool has_gyr = !absent(s.gyr_body);
+    if (has_gyr) {
+      if (have_prev_gyr) ts.add(s.t - t_prev_gyr, s.t, src.location());
+      t_prev_gyr = s.t;
+      have_prev_gyr = true;
+    }
+    countSensors(s, has_gyr);
+    if (!have_prev) t_first = s.t;
+    t_last = s.t;
+    t_prev = s.t;
+    have_prev = true;
+    if (bad_sensor) {
+      if (!s.gyr_body.allFinite()) ++nonfinite[0];
+      if (!s.acc_body.allFinite()) ++nonfinite[1];
+      if (s.has_mag && !s.mag_body.allFinite()) ++nonfinite[2];
+    } else if ((flags & kFlagRejected) != 0 && has_gyr) {
+      ++filter_rejected;
+    }
+  }
+
+  void countFlags(std::uint32_t flags) {
+    for (std::size_t b = 0; b < flag_counts.size(); ++b) flag_counts[b] += (flags >> b) & 1u;
+  }
+
+  /// Rejected samples by cause (a sample may count for several sensors; fine for a summary).
+  [[nodiscard]] std::size_t rejected() const {
+    return bad_time_nonfinite + bad_time_order + nonfinite[0] + nonfinite[1] + nonfinite[2] + filter_rejected;
+  }
+
+ private:
+  void countSensors(const ImuSample& s, bool has_gyr) {
+    const std::array<bool, 3> here{has_gyr, !absent(s.acc_body), s.has_mag && !absent(s.mag_body)};
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (here[k]) sensor_counts[k].add(s.t);
+      if (!here[k] && (k < 2 || s.has_mag)) ++absent_rows[k];
+    }
+  }
+};
+
+/// --on-bad-sample fail and --smooth-max-samples: throw at the row that breaks them.
+void checkSample(const RunOptions& o, bool fail_on_bad, const SampleSource& src, const ImuSample& s,
+                 const RowStats& st, bool time_ok, const char* bad_sensor) {
+  if (fail_on_bad && (!time_ok || bad_sensor != nullptr)) {
+    std::string why;
+    if (!std::isfinite(s.t)) {
+      why = fmt::format("non-finite time stamp ({})", s.t);
+    } else if (!time_ok) {
+      why = fmt::format("time stamp {} is not after the previous one ({})", s.t, st.t_prev);
+    } else {
+      why = fmt::format("non-finite {} value (NaN/Inf)", bad_sensor);
+    }
+    throw src.errorHere(why + " and --on-bad-sample fail was given");
+  }
+  if (o.smooth && o.smooth_max_samples > 0 && st.n > o.smooth_max_samples) {
+    throw src.errorHere(fmt::format(
+        "--smooth keeps every sample in memory (about {} bytes each) and --smooth-max-samples {} is "
+        "reached; "
+        "split the recording or raise the limit",
+        Ekf21Smootherd::kBytesPerSample + sizeof(std::array<double, kNumEstimateColumns>) +
+            6 * sizeof(double),
+        o.smooth_max_samples));
+  }
+}
+
+/// --smooth: the rows are kept (with the raw acc and mag their lin_acc and field columns are
+/// recomputed from) until the backward pass has run; `smoothed_at` is the smoother's sample of
+/// each kept row (SIZE_MAX: a row the filter never saw, its time stamp being bad).
+struct SmoothedRows {
+  std::vector<std::array<double, kNumEstimateColumns>> kept_rows;
+  std::vector<std::array<double, 6>> kept_raw;
+  std::vector<std::size_t> smoothed_at;
+
+  void keep(const std::array<double, kNumEstimateColumns>& row, const ImuSample& s, std::size_t at) {
+    kept_rows.push_back(row);
+    kept_raw.push_back(
+        {s.acc_body(0), s.acc_body(1), s.acc_body(2), s.mag_body(0), s.mag_body(1), s.mag_body(2)});
+    smoothed_at.push_back(at);
+  }
+
+  /// Run the backward pass and write every kept row with the smoothed estimates.
+  void write(Ekf21Smootherd& sm, const Ekf21Params& p, RowPipe& pipe) {
+    sm.smooth();
+    for (std::size_t r = 0; r < kept_rows.size(); ++r) {
+      if (smoothed_at[r] != SIZE_MAX) rewrite(sm, p, r);
+      pipe.push(kept_rows[r]);
+    }
+  }
+
+ private:
+  /// Row r from the smoother's sample: orientation, rate, linear acceleration, field and biases.
+  void rewrite(const Ekf21Smootherd& sm, const Ekf21Params& p, std::size_t r) {
+    auto& out = kept_rows[r];
+    const std::size_t k = smoothed_at[r];
+    const double g = p.gravity, gamma_scale = 1.0 - p.gamma * p.gamma;
+    const Quat<double> q = sm.quaternion(k);
+    const Vec3<double> rpy = quatToEuler(q);
+    out[1] = q.w();
+    out[2] = q.x();
+    out[3] = q.y();
+    out[4] = q.z();
+    for (int i = 0; i < 3; ++i) out[static_cast<std::size_t>(5 + i)] = rad2deg(rpy(i));
+    const Vec3<double> bg = sm.gyrBias(k), ba = sm.accBias(k), bm = sm.magBias(k);
+    const Vec3<double> up = sm.quaternionEnuState(k).toRotationMatrix().row(2).transpose();
+    const Ekf21SmootherRecord& rec = sm.record(k);
+    for (std::size_t i = 0; i < 3; ++i) {
+      const auto ii = static_cast<Eigen::Index>(i);
+      out[8 + i] = static_cast<double>(rec.gyr[i]) - bg(ii);
+      if (!std::isnan(out[11 + i])) out[11 + i] = kept_raw[r][i] - ba(ii) - g * up(ii);
+      if (!std::isnan(out[14 + i])) out[14 + i] = (kept_raw[r][3 + i] - bm(ii)) / gamma_scale;
+      out[17 + i] = bg(ii);
+      out[20 + i] = ba(ii);
+      if (!std::isnan(out[23 + i])) out[23 + i] = bm(ii);
+    }
+  }
+};
+
+/// The filtering loop of one run: reads every row, filters it and hands the rows on.
+struct RunLoop {
+  const RunOptions& o;
+  const std::optional<Calibration>& cal;
+  SampleSource& src;
+  Estimator& est;
+  RowPipe& pipe;
+  Progress& progress;
+  RowStats& st;
+  SmoothedRows smoothed;
+  std::array<double, kNumEstimateColumns> row{};
+  const bool fail_on_bad = o.on_bad_sample == "fail";
+  const bool merged = src.merged();  // separate sensor files: a row per gyroscope sample
+
+  void run() {
+    ImuSample s;
+    while (src.next(s)) {
+      ++st.n;
+      step(s);
+      progress.update(src.progress(), st.n);
+    }
+  }
+
+ private:
+  void step(ImuSample& s) {
+    const bool time_ok = st.timeOk(s.t);
+    const char* bad_sensor = nonFiniteSensor(s);
+    checkSample(o, fail_on_bad, src, s, st, time_ok, bad_sensor);
+    const std::uint32_t flags = time_ok ? filter(s, bad_sensor != nullptr) : skip(s);
+    // A row without a gyroscope reading (its accelerometer / magnetometer readings wait for the next
+    // gyroscope sample) is not counted as rejected; merged sensor files write no row for it.
+    const bool gyr_row = !time_ok || !absent(s.gyr_body);
+    if (gyr_row) st.countFlags(flags);
+    if (merged && !gyr_row) return;
+    ++st.out_rows;
+    if ((st.out_rows - 1) % o.out.every == 0) {
+      emit(s, flags, time_ok);
+      ++st.written;
+    }
+  }
+
+  std::uint32_t skip(const ImuSample& s) {
+    st.countBadTime(s.t);
+    return est.skip(s.has_mag);
+  }
+
+  std::uint32_t filter(ImuSample& s, bool bad_sensor) {
+    const double dt = st.dtTo(s.t);
+    if (cal) {  // --calibration: corrected acc and mag go into the filter
+      s.acc_body = cal->applyAcc(s.acc_body);
+      if (s.has_mag) s.mag_body = cal->applyMag(s.mag_body);
+    }
+    const std::uint32_t flags = est.update(s, dt);
+    st.countAccepted(s, flags, bad_sensor, src);
+    return flags;
+  }
+
+  void emit(const ImuSample& s, std::uint32_t flags, bool time_ok) {
+    row[0] = s.t;
+    est.fillRow(row, flags);
+    if (o.smooth) {
+      smoothed.keep(row, s, time_ok ? est.smoother()->size() - 1 : SIZE_MAX);
+    } else {
+      pipe.push(row);
+    }
+  }
+};
+
+/// What the summary of one run reports.
+struct RunSummary {
+  const FilterConfig& fc;
+  const SampleSource& src;
+  const RowStats& st;
+  const Estimator& est;
+  std::string output;
+  double secs = 0;
+  int interrupted = 0;
+};
+
+void printSensorLines(const RunSummary& r) {
+  const RowStats& st = r.st;
+  fmt::print(stderr, "  samples read: {}{}, rows written: {}\n", st.n,
+             r.src.merged() ? " (merged from the sensor files; a row per gyroscope sample)" : "", st.written);
+  fmt::print(stderr, "  sensors: {}, {}{}\n", st.sensor_counts[0].describe("gyroscope"),
+             st.sensor_counts[1].describe("accelerometer"),
+             r.src.hasMag() ? ", " + st.sensor_counts[2].describe("magnetometer") : std::string());
+  if (st.absent_rows[0] + st.absent_rows[1] + st.absent_rows[2] == 0) return;
+  std::string what;
+  const auto add = [&](std::size_t k, const char* name, const char* effect) {
+    if (st.absent_rows[k] == 0) return;
+    if (!what.empty()) what.append("; ");
+    what.append(fmt::format("{} without {} ({})", st.absent_rows[k], name, effect));
+  };
+  add(0, "gyroscope", "no time update: their readings are used at the next gyroscope sample");
+  add(1, "accelerometer", "accelerometer correction skipped, flag 512");
+  add(2, "magnetometer", "magnetometer correction skipped, flag 256");
+  fmt::print(stderr, "  rows with a sensor absent: {}\n", what);
+}
+
+void printRejectedLine(const RowStats& st) {
+  const std::size_t rejected_rows = st.flag_counts[4];
+  if (rejected_rows == 0 && st.rejected() == 0) {
+    fmt::print(stderr, "  rejected: 0\n");
+    return;
+  }
+  std::string why;
+  const auto add = [&](std::size_t k, const char* what) {
+    if (k == 0) return;
+    if (!why.empty()) why.append(", ");
+    why.append(fmt::format("{} {}", k, what));
+  };
+  add(st.nonfinite[0], "NaN/Inf gyroscope");
+  add(st.nonfinite[1], "NaN/Inf accelerometer");
+  add(st.nonfinite[2], "NaN/Inf magnetometer");
+  add(st.bad_time_order, "non-increasing time stamp");
+  add(st.bad_time_nonfinite, "NaN/Inf time stamp");
+  add(st.filter_rejected, "rejected by the filter");
+  fmt::print(stderr, "  rejected: {} ({}); their rows carry the previous estimate and flag 16\n",
+             rejected_rows, why);
+}
+
+void printTimeLines(const RunSummary& r) {
+  const TimeStats& ts = r.st.ts;
+  if (ts.n_ == 0) return;
+  const double span = r.st.t_last - r.st.t_first;
+  fmt::print(stderr, "  time: {} to {} ({:.6g} s); rate: nominal {:.6g} Hz (median dt {}), mean {:.6g} Hz\n",
+             fmtTime(r.st.t_first), fmtTime(r.st.t_last), span, 1.0 / ts.nominal_, fmtDt(ts.nominal_),
+             static_cast<double>(ts.n_) / span);
+  fmt::print(stderr, "  dt: min {}, mean {}, max {}\n", fmtDt(ts.min_),
+             fmtDt(ts.sum_ / static_cast<double>(ts.n_)), fmtDt(ts.max_));
+  if (ts.gaps_ == 0) {
+    fmt::print(stderr, "  gaps (dt > 10 periods): none\n");
+    return;
+  }
+  std::string list;
+  for (const auto& g : ts.first_gaps_) {
+    if (!list.empty()) list.append("; ");
+    list.append(
+        fmt::format("{} {} (t = {}, dt = {})", r.src.locationKind(), g.loc, fmtTime(g.t), fmtDt(g.dt)));
+  }
+  fmt::print(stderr, "  gaps (dt > 10 periods): {}, largest {}, propagated with the real dt: {}{}\n",
+             ts.gaps_, fmtDt(ts.largest_gap_), list, ts.gaps_ > ts.first_gaps_.size() ? "; ..." : "");
+}
+
+void printRunTime(const RunSummary& r) {
+  const double mb = static_cast<double>(r.src.sizeBytes()) / 1e6;
+  const auto n = static_cast<double>(r.st.n);
+  if (mb > 0) {
+    fmt::print(stderr, "  run time: {:.3g} s ({:.3g} MB/s, {:.3g} samples/s)\n", r.secs, mb / r.secs,
+               n / r.secs);
+  } else {
+    fmt::print(stderr, "  run time: {:.3g} s ({:.3g} samples/s)\n", r.secs, n / r.secs);
+  }
+}
+
+/// The per-file summary on stderr.
+void printSummary(const RunSummary& r) {
+  fmt::print(stderr, "orient run: {} -> {} ({}, {})\n", r.src.name(), r.output, filterName(r.fc.kind),
+             r.src.hasMag() ? "9D" : "6D");
+  if (r.interrupted != 0)
+    fmt::print(stderr, "  interrupted by signal {} ({}): the rows up to then are written\n", r.interrupted,
+               r.interrupted == SIGINT    ? "SIGINT"
+               : r.interrupted == SIGTERM ? "SIGTERM"
+                                          : "SIGHUP");
+  printSensorLines(r);
+  if (r.src.badLineCount() > 0)
+    fmt::print(stderr, "  malformed lines skipped (--on-bad-line skip; no output row): {}\n",
+               r.src.badLineSummary());
+  printRejectedLine(r.st);
+  printTimeLines(r);
+  if (r.fc.kind == FilterKind::Ekf21) {
+    const auto& c = r.st.flag_counts;
+    fmt::print(stderr,
+               "  flags: initialising {}, still {}, mag disturbed {} (magnetometer update skipped: field "
+               "norm or dip "
+               "off the reference), acc disturbed {}, gap {}, reinitialised {}, acc skipped {}\n",
+               c[0], c[1], c[2], c[3], c[7], c[5], c[9]);
+  }
+  printRunTime(r);
+  if (r.st.n > 0) fmt::print(stderr, "{}", r.est.finalStateSummary());
+}
+
 /// One recording → one output. Prints the per-file summary unless `multi` or --quiet.
 /// Serialises the creation and removal of output files among jobs (their signal clean-up list).
 FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& sel,
@@ -457,9 +803,7 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
   const auto t_start = std::chrono::steady_clock::now();
   FileResult res;
   res.input = input;
-  const bool fail_on_bad = o.on_bad_sample == "fail";
   auto src = input.empty() ? openSensorFiles(o.sensor_files, o.in) : openSource(input, o.in);
-  const bool merged = src->merged();     // separate sensor files: a row per gyroscope sample
   src->setReportBadLinesAtEnd(o.quiet);  // else listed in the summary
   const bool live = src->live();
   const OutKind kind = outKind(o, out_path);
@@ -472,271 +816,35 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
     target = std::make_unique<OutputTarget>(out_path, live && kind == OutKind::Text);
   }
   res.output = target->name();
-  const int precision = parsePrecision(o.precision);
-  const bool time_in_seconds = o.in.rate_hz > 0 || parseTimeUnit(o.in.time_unit) == TimeUnit::Sec;
-  std::unique_ptr<Sink> sink;
-  if (kind == OutKind::Hdf5) {
-    std::vector<std::pair<std::string, std::string>> attrs = {
-        {"source", src->name()},
-        {"filter", std::string(filterName(fc.kind))},
-        {"frame", std::string(fc.frame == Frame::NED ? "NED" : "ENU")},
-        {"quaternion", "Hamilton [w x y z], sensor-to-earth"},
-        {"flags_doc", "bit mask per row: the kFlag bits of include/orient/ekf21.hpp (docs/cli.md)"}};
-    sink = std::make_unique<Hdf5Sink>(target->writePath(), sel.datasets, std::move(attrs), target->name());
-  } else {
-    WriteOptions w;
-    w.flush_each_row = live;
-    w.significant_digits.assign(sel.index.size(), precision);
-    // t: with --precision N, or converted from ms/us/ns, 15 significant digits (123466 ms → 123.466,
-    // where the exact double reads 123.46600000000001); flags: always the exact integer
-    if (sel.time_at != SIZE_MAX)
-      w.significant_digits[sel.time_at] = (precision > 0 || !time_in_seconds) ? std::max(15, precision) : 0;
-    if (sel.flags_at != SIZE_MAX) w.significant_digits[sel.flags_at] = 0;
-    sink = std::make_unique<TextSink>(makeRowWriter(parseOutputFormat(lower(o.out.format)), target->stream(),
-                                                    sel.names, w, target->name()));
-  }
+  const std::unique_ptr<Sink> sink = makeSink(o, fc, sel, *src, *target, kind);
   RowPipe pipe(*sink, sel, !live);
   if (live) stopLiveInputOnSignal();
   Estimator est(fc, o.smooth);
-  // --smooth: the rows are kept (with the raw acc and mag their lin_acc and field columns are
-  // recomputed from) until the backward pass has run; `smoothed_at` is the smoother's sample of
-  // each kept row (SIZE_MAX: a row the filter never saw, its time stamp being bad).
-  std::vector<std::array<double, kNumEstimateColumns>> kept_rows;
-  std::vector<std::array<double, 6>> kept_raw;
-  std::vector<std::size_t> smoothed_at;
   Progress progress(!multi && !o.no_progress && !live);
-
-  TimeStats ts(o.in.rate_hz > 0 ? 1.0 / o.in.rate_hz : 0.0);
-  std::size_t n = 0, written = 0, out_rows = 0;
-  std::size_t bad_time_nonfinite = 0, bad_time_order = 0, filter_rejected = 0;
-  std::array<std::size_t, 3> nonfinite{0, 0, 0};  // gyr, acc, mag
-  std::array<std::size_t, 12> flag_counts{};
-  std::array<SensorCount, 3> sensor_counts{};       // gyr, acc, mag
-  std::array<std::size_t, 3> absent_rows{0, 0, 0};  // rows without gyr, acc, mag
-  double t_first = std::numeric_limits<double>::quiet_NaN(), t_last = t_first;
-  double t_prev = 0, t_prev_gyr = 0;
-  bool have_prev = false, have_prev_gyr = false;
-  std::array<double, kNumEstimateColumns> row{};
-  ImuSample s;
-  while (src->next(s)) {
-    ++n;
-    const bool time_ok = std::isfinite(s.t) && (!have_prev || s.t > t_prev);
-    const char* bad_sensor = nonFiniteSensor(s);
-    if (fail_on_bad && (!time_ok || bad_sensor != nullptr)) {
-      std::string why;
-      if (!std::isfinite(s.t)) {
-        why = fmt::format("non-finite time stamp ({})", s.t);
-      } else if (!time_ok) {
-        why = fmt::format("time stamp {} is not after the previous one ({})", s.t, t_prev);
-      } else {
-        why = fmt::format("non-finite {} value (NaN/Inf)", bad_sensor);
-      }
-      throw src->errorHere(why + " and --on-bad-sample fail was given");
-    }
-    if (o.smooth && o.smooth_max_samples > 0 && n > o.smooth_max_samples) {
-      throw src->errorHere(fmt::format(
-          "--smooth keeps every sample in memory (about {} bytes each) and --smooth-max-samples {} is "
-          "reached; "
-          "split the recording or raise the limit",
-          Ekf21Smootherd::kBytesPerSample + sizeof(row) + 6 * sizeof(double), o.smooth_max_samples));
-    }
-    std::uint32_t flags = 0;
-    if (!time_ok) {
-      flags = est.skip(s.has_mag);
-      (std::isfinite(s.t) ? bad_time_order : bad_time_nonfinite) += 1;
-    } else {
-      const double dt = have_prev ? s.t - t_prev : 0.0;
-      if (cal) {  // --calibration: corrected acc and mag go into the filter
-        s.acc_body = cal->applyAcc(s.acc_body);
-        if (s.has_mag) s.mag_body = cal->applyMag(s.mag_body);
-      }
-      flags = est.update(s, dt);
-      const bool has_gyr = !absent(s.gyr_body);
-      if (has_gyr) {
-        if (have_prev_gyr) ts.add(s.t - t_prev_gyr, s.t, src->location());
-        t_prev_gyr = s.t;
-        have_prev_gyr = true;
-      }
-      const std::array<bool, 3> here{has_gyr, !absent(s.acc_body), s.has_mag && !absent(s.mag_body)};
-      for (std::size_t k = 0; k < 3; ++k) {
-        if (here[k]) sensor_counts[k].add(s.t);
-        if (!here[k] && (k < 2 || s.has_mag)) ++absent_rows[k];
-      }
-      if (!have_prev) t_first = s.t;
-      t_last = s.t;
-      t_prev = s.t;
-      have_prev = true;
-      if (bad_sensor != nullptr) {
-        if (!s.gyr_body.allFinite()) ++nonfinite[0];
-        if (!s.acc_body.allFinite()) ++nonfinite[1];
-        if (s.has_mag && !s.mag_body.allFinite()) ++nonfinite[2];
-      } else if ((flags & kFlagRejected) != 0 && !absent(s.gyr_body)) {
-        ++filter_rejected;
-      }
-    }
-    // A row without a gyroscope reading (its accelerometer / magnetometer readings wait for the next
-    // gyroscope sample) is not counted as rejected; merged sensor files write no row for it.
-    const bool gyr_row = !time_ok || !absent(s.gyr_body);
-    if (gyr_row)
-      for (std::size_t b = 0; b < flag_counts.size(); ++b) flag_counts[b] += (flags >> b) & 1u;
-    if (merged && !gyr_row) {
-      progress.update(src->progress(), n);
-      continue;
-    }
-    ++out_rows;
-    if ((out_rows - 1) % o.out.every == 0) {
-      row[0] = s.t;
-      est.fillRow(row, flags);
-      if (o.smooth) {
-        kept_rows.push_back(row);
-        kept_raw.push_back(
-            {s.acc_body(0), s.acc_body(1), s.acc_body(2), s.mag_body(0), s.mag_body(1), s.mag_body(2)});
-        smoothed_at.push_back(time_ok ? est.smoother()->size() - 1 : SIZE_MAX);
-      } else {
-        pipe.push(row);
-      }
-      ++written;
-    }
-    progress.update(src->progress(), n);
-  }
-  if (o.smooth) {
-    Ekf21Smootherd& sm = *est.smoother();
-    sm.smooth();
-    const double g = fc.ekf21.gravity, gamma_scale = 1.0 - fc.ekf21.gamma * fc.ekf21.gamma;
-    for (std::size_t r = 0; r < kept_rows.size(); ++r) {
-      auto& out = kept_rows[r];
-      const std::size_t k = smoothed_at[r];
-      if (k != SIZE_MAX) {
-        const Quat<double> q = sm.quaternion(k);
-        const Vec3<double> rpy = quatToEuler(q);
-        out[1] = q.w();
-        out[2] = q.x();
-        out[3] = q.y();
-        out[4] = q.z();
-        for (int i = 0; i < 3; ++i) out[static_cast<std::size_t>(5 + i)] = rad2deg(rpy(i));
-        const Vec3<double> bg = sm.gyrBias(k), ba = sm.accBias(k), bm = sm.magBias(k);
-        const Vec3<double> up = sm.quaternionEnuState(k).toRotationMatrix().row(2).transpose();
-        const Ekf21SmootherRecord& rec = sm.record(k);
-        for (std::size_t i = 0; i < 3; ++i) {
-          const auto ii = static_cast<Eigen::Index>(i);
-          out[8 + i] = static_cast<double>(rec.gyr[i]) - bg(ii);
-          if (!std::isnan(out[11 + i])) out[11 + i] = kept_raw[r][i] - ba(ii) - g * up(ii);
-          if (!std::isnan(out[14 + i])) out[14 + i] = (kept_raw[r][3 + i] - bm(ii)) / gamma_scale;
-          out[17 + i] = bg(ii);
-          out[20 + i] = ba(ii);
-          if (!std::isnan(out[23 + i])) out[23 + i] = bm(ii);
-        }
-      }
-      pipe.push(out);
-    }
-  }
+  RowStats st(o.in.rate_hz > 0 ? 1.0 / o.in.rate_hz : 0.0);
+  RunLoop loop{o, cal, *src, est, pipe, progress, st};
+  loop.run();
+  if (o.smooth) loop.smoothed.write(*est.smoother(), fc.ekf21, pipe);
   pipe.finish();
   progress.finish();
-  if (n == 0) warn(fmt::format("{}: no data rows after the header", src->name()));
+  if (st.n == 0) warn(fmt::format("{}: no data rows after the header", src->name()));
   {
     const std::lock_guard<std::mutex> lock(target_lock);
     target->commit();
     target.reset();
   }
-  ts.settle();
+  st.ts.settle();
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  res.samples = n;
-  res.written = written;
-  res.rejected_rows = flag_counts[4];
-  res.gaps = ts.gaps_;
+  res.samples = st.n;
+  res.written = st.written;
+  res.rejected_rows = st.flag_counts[4];
+  res.gaps = st.ts.gaps_;
   res.nine_d = src->hasMag();
   res.seconds = secs;
   res.ok = true;
   const int interrupted = liveInputSignal();
   if (o.quiet || multi) return res;
-
-  // ---- summary on stderr ----
-  const std::size_t rejected = bad_time_nonfinite + bad_time_order + nonfinite[0] + nonfinite[1] +
-                               nonfinite[2] +
-                               filter_rejected;  // a sample may count in several sensors; fine for a summary
-  std::size_t rejected_rows = flag_counts[4];
-  fmt::print(stderr, "orient run: {} -> {} ({}, {})\n", src->name(), res.output, filterName(fc.kind),
-             src->hasMag() ? "9D" : "6D");
-  if (interrupted != 0)
-    fmt::print(stderr, "  interrupted by signal {} ({}): the rows up to then are written\n", interrupted,
-               interrupted == SIGINT    ? "SIGINT"
-               : interrupted == SIGTERM ? "SIGTERM"
-                                        : "SIGHUP");
-  fmt::print(stderr, "  samples read: {}{}, rows written: {}\n", n,
-             merged ? " (merged from the sensor files; a row per gyroscope sample)" : "", written);
-  fmt::print(stderr, "  sensors: {}, {}{}\n", sensor_counts[0].describe("gyroscope"),
-             sensor_counts[1].describe("accelerometer"),
-             src->hasMag() ? ", " + sensor_counts[2].describe("magnetometer") : std::string());
-  if (absent_rows[0] + absent_rows[1] + absent_rows[2] > 0) {
-    std::string what;
-    const auto add = [&](std::size_t k, const char* name, const char* effect) {
-      if (absent_rows[k] == 0) return;
-      if (!what.empty()) what.append("; ");
-      what.append(fmt::format("{} without {} ({})", absent_rows[k], name, effect));
-    };
-    add(0, "gyroscope", "no time update: their readings are used at the next gyroscope sample");
-    add(1, "accelerometer", "accelerometer correction skipped, flag 512");
-    add(2, "magnetometer", "magnetometer correction skipped, flag 256");
-    fmt::print(stderr, "  rows with a sensor absent: {}\n", what);
-  }
-  if (src->badLineCount() > 0)
-    fmt::print(stderr, "  malformed lines skipped (--on-bad-line skip; no output row): {}\n",
-               src->badLineSummary());
-  if (rejected_rows == 0 && rejected == 0) {
-    fmt::print(stderr, "  rejected: 0\n");
-  } else {
-    std::string why;
-    const auto add = [&](std::size_t k, const char* what) {
-      if (k == 0) return;
-      if (!why.empty()) why.append(", ");
-      why.append(fmt::format("{} {}", k, what));
-    };
-    add(nonfinite[0], "NaN/Inf gyroscope");
-    add(nonfinite[1], "NaN/Inf accelerometer");
-    add(nonfinite[2], "NaN/Inf magnetometer");
-    add(bad_time_order, "non-increasing time stamp");
-    add(bad_time_nonfinite, "NaN/Inf time stamp");
-    add(filter_rejected, "rejected by the filter");
-    fmt::print(stderr, "  rejected: {} ({}); their rows carry the previous estimate and flag 16\n",
-               rejected_rows, why);
-  }
-  if (ts.n_ > 0) {
-    const double span = t_last - t_first;
-    fmt::print(stderr,
-               "  time: {} to {} ({:.6g} s); rate: nominal {:.6g} Hz (median dt {}), mean {:.6g} Hz\n",
-               fmtTime(t_first), fmtTime(t_last), span, 1.0 / ts.nominal_, fmtDt(ts.nominal_),
-               static_cast<double>(ts.n_) / span);
-    fmt::print(stderr, "  dt: min {}, mean {}, max {}\n", fmtDt(ts.min_),
-               fmtDt(ts.sum_ / static_cast<double>(ts.n_)), fmtDt(ts.max_));
-    if (ts.gaps_ == 0) {
-      fmt::print(stderr, "  gaps (dt > 10 periods): none\n");
-    } else {
-      std::string list;
-      for (const auto& g : ts.first_gaps_) {
-        if (!list.empty()) list.append("; ");
-        list.append(
-            fmt::format("{} {} (t = {}, dt = {})", src->locationKind(), g.loc, fmtTime(g.t), fmtDt(g.dt)));
-      }
-      fmt::print(stderr, "  gaps (dt > 10 periods): {}, largest {}, propagated with the real dt: {}{}\n",
-                 ts.gaps_, fmtDt(ts.largest_gap_), list, ts.gaps_ > ts.first_gaps_.size() ? "; ..." : "");
-    }
-  }
-  if (fc.kind == FilterKind::Ekf21) {
-    fmt::print(stderr,
-               "  flags: initialising {}, still {}, mag disturbed {} (magnetometer update skipped: field "
-               "norm or dip "
-               "off the reference), acc disturbed {}, gap {}, reinitialised {}, acc skipped {}\n",
-               flag_counts[0], flag_counts[1], flag_counts[2], flag_counts[3], flag_counts[7], flag_counts[5],
-               flag_counts[9]);
-  }
-  const double mb = static_cast<double>(src->sizeBytes()) / 1e6;
-  if (mb > 0) {
-    fmt::print(stderr, "  run time: {:.3g} s ({:.3g} MB/s, {:.3g} samples/s)\n", secs, mb / secs,
-               static_cast<double>(n) / secs);
-  } else {
-    fmt::print(stderr, "  run time: {:.3g} s ({:.3g} samples/s)\n", secs, static_cast<double>(n) / secs);
-  }
-  if (n > 0) fmt::print(stderr, "{}", est.finalStateSummary());
+  printSummary({fc, *src, st, est, res.output, secs, interrupted});
   return res;
 }
 
@@ -784,19 +892,22 @@ std::string outputNameFor(const RunOptions& o, const std::string& input) {
   return (dir / (in.stem().string() + ".est" + ext)).string();
 }
 
-void runMany(const RunOptions& o, const std::vector<std::string>& files) {
+/// -o with several inputs: a folder (created when missing); no input may be stdin.
+void prepareOutputFolder(const RunOptions& o, const std::vector<std::string>& files) {
   for (const auto& f : files)
     if (f == "-") throw UsageError("'-' (stdin) can only be the only input of orient run");
-  if (!o.out.path.empty()) {
-    if (o.out.path == "-")
-      throw UsageError("-o -: several inputs need an output folder (-o DIR), not stdout");
-    std::error_code ec;
-    if (fs::exists(o.out.path, ec) && !fs::is_directory(o.out.path, ec))
-      throw UsageError(
-          fmt::format("-o {}: with several inputs -o names a folder (one output per input)", o.out.path));
-    fs::create_directories(o.out.path, ec);
-    if (ec) throw IoError(o.out.path, "cannot create the output folder: " + ec.message());
-  }
+  if (o.out.path.empty()) return;
+  if (o.out.path == "-") throw UsageError("-o -: several inputs need an output folder (-o DIR), not stdout");
+  std::error_code ec;
+  if (fs::exists(o.out.path, ec) && !fs::is_directory(o.out.path, ec))
+    throw UsageError(
+        fmt::format("-o {}: with several inputs -o names a folder (one output per input)", o.out.path));
+  fs::create_directories(o.out.path, ec);
+  if (ec) throw IoError(o.out.path, "cannot create the output folder: " + ec.message());
+}
+
+/// The output of every input; UsageError when two would be the same file.
+std::vector<std::string> outputNames(const RunOptions& o, const std::vector<std::string>& files) {
   std::vector<std::string> outs;
   std::map<std::string, std::string> seen;
   for (const auto& f : files) {
@@ -809,6 +920,12 @@ void runMany(const RunOptions& o, const std::vector<std::string>& files) {
                       "run them separately",
                       it->second, f, outs.back()));
   }
+  return outs;
+}
+
+/// Run every input on `jobs` threads; a failed input is recorded in its result.
+std::vector<FileResult> runJobs(const RunOptions& o, const std::vector<std::string>& files,
+                                const std::vector<std::string>& outs, unsigned jobs) {
   FilterConfig fc = resolveFilter(o.filter);
   if (o.smooth) checkSmoothable(fc);
   const Selection sel = parseOutputColumns(o.output_columns, o.legacy_columns);
@@ -817,7 +934,6 @@ void runMany(const RunOptions& o, const std::vector<std::string>& files) {
   std::vector<FileResult> results(files.size());
   std::atomic<std::size_t> next{0};
   std::mutex target_lock;
-  const auto t_start = std::chrono::steady_clock::now();
   const auto work = [&] {
     for (;;) {
       const std::size_t i = next.fetch_add(1);
@@ -832,50 +948,54 @@ void runMany(const RunOptions& o, const std::vector<std::string>& files) {
       }
     }
   };
-  const unsigned jobs =
-      std::max(1u, std::min<unsigned>(o.jobs == 0 ? std::thread::hardware_concurrency() : o.jobs,
-                                      static_cast<unsigned>(files.size())));
   std::vector<std::thread> pool;
   for (unsigned j = 1; j < jobs; ++j) pool.emplace_back(work);
   work();
   for (auto& t : pool) t.join();
-  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return results;
+}
 
-  std::size_t failed = 0, samples = 0, rows = 0;
-  int code = 0;
+/// The table of a multi-input run on stderr: one line per input, then the totals.
+void printRunTable(const std::vector<FileResult>& results, unsigned jobs, FilterKind kind, double secs) {
+  std::size_t failed = 0, samples = 0, rows = 0, w = 4;
   for (const auto& r : results) {
-    if (!r.ok) {
-      ++failed;
-      if (code == 0) code = r.exit_code;
-    }
+    failed += r.ok ? 0 : 1;
     samples += r.samples;
     rows += r.written;
+    w = std::max(w, r.input.size());
   }
-  if (!o.quiet) {
-    std::size_t w = 4;
-    for (const auto& r : results) w = std::max(w, r.input.size());
-    fmt::print(stderr, "orient run: {} inputs, {} jobs, {}\n", files.size(), jobs, filterName(fc.kind));
-    fmt::print(stderr, "  {:<{}}  {:>9}  {:>9}  {:>2}  {:>8}  {:>4}  {:>7}  {}\n", "input", w, "samples",
-               "rows", "", "rejected", "gaps", "time_s", "output");
-    for (const auto& r : results) {
-      if (r.ok) {
-        fmt::print(stderr, "  {:<{}}  {:>9}  {:>9}  {:>2}  {:>8}  {:>4}  {:>7.3f}  {}\n", r.input, w,
-                   r.samples, r.written, r.nine_d ? "9D" : "6D", r.rejected_rows, r.gaps, r.seconds,
-                   r.output);
-      } else {
-        fmt::print(stderr, "  {:<{}}  error (exit {}): {}\n", r.input, w, r.exit_code, r.error);
-      }
+  fmt::print(stderr, "orient run: {} inputs, {} jobs, {}\n", results.size(), jobs, filterName(kind));
+  fmt::print(stderr, "  {:<{}}  {:>9}  {:>9}  {:>2}  {:>8}  {:>4}  {:>7}  {}\n", "input", w, "samples",
+             "rows", "", "rejected", "gaps", "time_s", "output");
+  for (const auto& r : results) {
+    if (r.ok) {
+      fmt::print(stderr, "  {:<{}}  {:>9}  {:>9}  {:>2}  {:>8}  {:>4}  {:>7.3f}  {}\n", r.input, w, r.samples,
+                 r.written, r.nine_d ? "9D" : "6D", r.rejected_rows, r.gaps, r.seconds, r.output);
+    } else {
+      fmt::print(stderr, "  {:<{}}  error (exit {}): {}\n", r.input, w, r.exit_code, r.error);
     }
-    fmt::print(stderr,
-               "  total: {} samples, {} rows in {:.3g} s ({:.3g} samples/s); {} of {} inputs failed\n",
-               samples, rows, secs, static_cast<double>(samples) / secs, failed, files.size());
   }
-  if (failed > 0) {
-    throw ExitWith(code, fmt::format("{} of {} inputs failed (first: {})", failed, files.size(),
-                                     std::find_if(results.begin(), results.end(), [](const FileResult& r) {
-                                       return !r.ok;
-                                     })->error));
-  }
+  fmt::print(stderr, "  total: {} samples, {} rows in {:.3g} s ({:.3g} samples/s); {} of {} inputs failed\n",
+             samples, rows, secs, static_cast<double>(samples) / secs, failed, results.size());
+}
+
+void runMany(const RunOptions& o, const std::vector<std::string>& files) {
+  prepareOutputFolder(o, files);
+  const std::vector<std::string> outs = outputNames(o, files);
+  const unsigned jobs =
+      std::max(1u, std::min<unsigned>(o.jobs == 0 ? std::thread::hardware_concurrency() : o.jobs,
+                                      static_cast<unsigned>(files.size())));
+  const auto t_start = std::chrono::steady_clock::now();
+  const std::vector<FileResult> results = runJobs(o, files, outs, jobs);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  if (!o.quiet) printRunTable(results, jobs, parseFilterKind(o.filter.filter), secs);
+  const auto first_failed =
+      std::find_if(results.begin(), results.end(), [](const FileResult& r) { return !r.ok; });
+  if (first_failed == results.end()) return;
+  const auto failed = static_cast<std::size_t>(
+      std::count_if(results.begin(), results.end(), [](const FileResult& r) { return !r.ok; }));
+  throw ExitWith(first_failed->exit_code, fmt::format("{} of {} inputs failed (first: {})", failed,
+                                                      files.size(), first_failed->error));
 }
 
 void runCommand(const RunOptions& o) {

@@ -18,6 +18,7 @@ add_library(orient SHARED
   calibration.cpp
   params_io.cpp
   evaluate.cpp
+  filter.cpp
   report.cpp
   abi.cpp
   paper21.cpp

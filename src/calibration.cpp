@@ -220,101 +220,138 @@ struct NormFit {
   int iterations = 0;
 };
 
-/// Levenberg–Marquardt on r_j = |M (p_j − o)| − radius. Full model: 12 parameters (o and a general
-/// M); three of them (a rotation M → QM) leave every residual unchanged, so the damping keeps them
-/// still and M is re-gauged to its symmetric polar factor after each step. Diagonal model: o and
-/// diag(M), 6 parameters.
-NormFit refineNormFit(const std::vector<Vec3d>& pts, const Vec3d& o0, const Mat3d& m0, double radius,
-                      bool full_model, int max_iterations) {
+/// The least-squares problem of refineNormFit(): residuals r_j = |M (p_j − o)| − radius over the
+/// parameters x = [o, M] (full model: all nine entries of M, row-major; diagonal model: diag(M)).
+class NormFitProblem {
+ public:
   using VecX = Eigen::VectorXd;
   using MatX = Eigen::MatrixXd;
-  const int np = full_model ? 12 : 6;
 
-  const auto unpack = [full_model](const VecX& x, Vec3d& o, Mat3d& m) {
+  NormFitProblem(const std::vector<Vec3d>& pts, double radius, bool full_model)
+      : pts_(pts), radius_(radius), full_(full_model), np_(full_model ? 12 : 6) {}
+
+  [[nodiscard]] int parameters() const { return np_; }
+
+  void unpack(const VecX& x, Vec3d& o, Mat3d& m) const {
     o = x.head<3>();
-    if (full_model) {
+    if (full_) {
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) m(r, c) = x(3 + 3 * r + c);
     } else {
       m = x.segment<3>(3).asDiagonal();
     }
-  };
-  const auto pack = [full_model, np](const Vec3d& o, const Mat3d& m) {
-    VecX x(np);
+  }
+
+  [[nodiscard]] VecX pack(const Vec3d& o, const Mat3d& m) const {
+    VecX x(np_);
     x.head<3>() = o;
-    if (full_model) {
+    if (full_) {
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) x(3 + 3 * r + c) = m(r, c);
     } else {
       x.segment<3>(3) = m.diagonal();
     }
     return x;
-  };
-  const auto cost = [&pts, radius](const Vec3d& o, const Mat3d& m) {
+  }
+
+  /// Sum of squared residuals.
+  [[nodiscard]] double cost(const Vec3d& o, const Mat3d& m) const {
     double s = 0.0;
-    for (const Vec3d& p : pts) {
-      const double r = (m * (p - o)).norm() - radius;
+    for (const Vec3d& p : pts_) {
+      const double r = (m * (p - o)).norm() - radius_;
       s += r * r;
     }
     return s;
-  };
+  }
 
-  NormFit out;
-  out.offset = o0;
-  out.matrix = full_model ? symmetricPolar(m0) : Mat3d(m0.diagonal().cwiseAbs().asDiagonal());
-  double f = cost(out.offset, out.matrix);
-  double lambda = 1e-3;
-  constexpr double kLambdaMin = 1e-9;
-  constexpr double kLambdaMax = 1e12;
-  MatX jtj(np, np);
-  VecX jtr(np);
-  VecX row(np);
-  for (int it = 0; it < max_iterations; ++it) {
-    out.iterations = it + 1;
+  /// The gauge of M: its symmetric polar factor (full model) or |diag(M)|.
+  [[nodiscard]] Mat3d gauge(const Mat3d& m) const {
+    return full_ ? symmetricPolar(m) : Mat3d(m.diagonal().cwiseAbs().asDiagonal());
+  }
+
+  /// JᵀJ (full, symmetric) and Jᵀr at (o, m); `row` is scratch of parameters() entries.
+  void normalEquations(const Vec3d& o, const Mat3d& m, MatX& jtj, VecX& jtr, VecX& row) const {
     jtj.setZero();
     jtr.setZero();
-    for (const Vec3d& p : pts) {
-      const Vec3d v = p - out.offset;
-      const Vec3d y = out.matrix * v;
+    for (const Vec3d& p : pts_) {
+      const Vec3d v = p - o;
+      const Vec3d y = m * v;
       const double n = y.norm();
       if (!(n > 0.0)) continue;
       const Vec3d u = y / n;
-      row.head<3>() = -(out.matrix.transpose() * u);
-      if (full_model) {
+      row.head<3>() = -(m.transpose() * u);
+      if (full_) {
         for (int r = 0; r < 3; ++r) row.segment<3>(3 + 3 * r) = u(r) * v;
       } else {
         row.segment<3>(3) = u.cwiseProduct(v);
       }
       jtj.selfadjointView<Eigen::Lower>().rankUpdate(row);
-      jtr += row * (n - radius);
+      jtr += row * (n - radius_);
     }
     jtj = jtj.selfadjointView<Eigen::Lower>();
-    const VecX x = pack(out.offset, out.matrix);
-    const double dmax = jtj.diagonal().maxCoeff();
-    bool accepted = false;
-    double step_rel = 0.0;
-    double f_new = f;
-    while (lambda <= kLambdaMax) {
-      MatX a = jtj;
-      a.diagonal() += lambda * (jtj.diagonal().array() + 1e-12 * dmax).matrix();
-      const VecX dx = a.ldlt().solve(-jtr);
-      Vec3d o_new;
-      Mat3d m_new;
-      unpack(x + dx, o_new, m_new);
-      f_new = cost(o_new, m_new);
-      if (dx.allFinite() && f_new <= f) {
-        out.offset = o_new;
-        out.matrix = full_model ? symmetricPolar(m_new) : Mat3d(m_new.diagonal().cwiseAbs().asDiagonal());
-        step_rel = dx.norm() / std::max(1.0, x.norm());
-        lambda = std::max(kLambdaMin, lambda * 0.1);
-        accepted = true;
-        break;
-      }
-      lambda *= 10.0;
+  }
+
+ private:
+  const std::vector<Vec3d>& pts_;
+  double radius_;
+  bool full_;
+  int np_;
+};
+
+/// One Levenberg–Marquardt iteration of refineNormFit(): raise the damping until a step does not
+/// increase the cost, then take it (out, f, lambda updated). False when no damping up to the maximum
+/// gives such a step; `step_rel` gets the step's size relative to the parameters.
+bool levenbergMarquardtStep(const NormFitProblem& prob, const NormFitProblem::MatX& jtj,
+                            const NormFitProblem::VecX& jtr, NormFit& out, double& f, double& lambda,
+                            double& step_rel) {
+  constexpr double kLambdaMin = 1e-9;
+  constexpr double kLambdaMax = 1e12;
+  const NormFitProblem::VecX x = prob.pack(out.offset, out.matrix);
+  const double dmax = jtj.diagonal().maxCoeff();
+  while (lambda <= kLambdaMax) {
+    NormFitProblem::MatX a = jtj;
+    a.diagonal() += lambda * (jtj.diagonal().array() + 1e-12 * dmax).matrix();
+    const NormFitProblem::VecX dx = a.ldlt().solve(-jtr);
+    Vec3d o_new;
+    Mat3d m_new;
+    prob.unpack(x + dx, o_new, m_new);
+    const double f_new = prob.cost(o_new, m_new);
+    if (dx.allFinite() && f_new <= f) {
+      out.offset = o_new;
+      out.matrix = prob.gauge(m_new);
+      step_rel = dx.norm() / std::max(1.0, x.norm());
+      lambda = std::max(kLambdaMin, lambda * 0.1);
+      f = f_new;
+      return true;
     }
-    if (!accepted) break;
-    const double decrease = f - f_new;
-    f = f_new;
+    lambda *= 10.0;
+  }
+  return false;
+}
+
+/// Levenberg–Marquardt on r_j = |M (p_j − o)| − radius. Full model: 12 parameters (o and a general
+/// M); three of them (a rotation M → QM) leave every residual unchanged, so the damping keeps them
+/// still and M is re-gauged to its symmetric polar factor after each step. Diagonal model: o and
+/// diag(M), 6 parameters.
+NormFit refineNormFit(const std::vector<Vec3d>& pts, const Vec3d& o0, const Mat3d& m0, double radius,
+                      bool full_model, int max_iterations) {
+  const NormFitProblem prob(pts, radius, full_model);
+  const int np = prob.parameters();
+  NormFit out;
+  out.offset = o0;
+  out.matrix = prob.gauge(m0);
+  double f = prob.cost(out.offset, out.matrix);
+  double lambda = 1e-3;
+  NormFitProblem::MatX jtj(np, np);
+  NormFitProblem::VecX jtr(np);
+  NormFitProblem::VecX row(np);
+  for (int it = 0; it < max_iterations; ++it) {
+    out.iterations = it + 1;
+    prob.normalEquations(out.offset, out.matrix, jtj, jtr, row);
+    const double f_old = f;
+    double step_rel = 0.0;
+    if (!levenbergMarquardtStep(prob, jtj, jtr, out, f, lambda, step_rel)) break;
+    const double decrease = f_old - f;
     if (decrease <= 1e-15 * std::max(f, 1e-300) || step_rel < 1e-12) break;
   }
   return out;

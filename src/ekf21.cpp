@@ -547,38 +547,37 @@ Mat3<T> Ekf21<T>::jacobianRefEta(const QuatT& q, const Vec3T& r) {
   return refJacobian(q.toRotationMatrix(), r);
 }
 
+// Running estimate of |m_n| and δ while no still window has fixed them.
+// Without an accelerometer sample in the same interval, the current estimate gives the vertical.
 template <typename T>
-void Ekf21<T>::accumulateInit(const SampleIn& in) {
-  const Vec3T& gyr = in.gyr;
+void Ekf21<T>::trackMagRef(const SampleIn& in) {
   const Vec3T& acc = in.acc;
   const Vec3T& mag = in.mag;
-  const bool has_mag = in.mag_present;
-  const T dt = in.dt;
   Ekf21InitWindow<T>& w = s_.init;
-  w.time += dt;
   const T an = acc.norm();
-  // Running estimate of |m_n| and δ while no still window has fixed them.
-  // Without an accelerometer sample in the same interval, the current estimate gives the vertical.
-  if (has_mag) {
-    T sin_dip;
-    if (in.acc_present && an > T(0)) {
-      sin_dip = -acc.dot(mag) / (an * mag.norm());
-    } else {
-      const QuatT& q = s_.q_earth_body;
-      const Vec3T up_body(T(2) * (q.x() * q.z() - q.w() * q.y()), T(2) * (q.y() * q.z() + q.w() * q.x()),
-                          T(1) - T(2) * (q.x() * q.x() + q.y() * q.y()));
-      sin_dip = -up_body.dot(mag) / mag.norm();
-    }
-    w.ref_norm_sum += mag.norm();
-    w.ref_dip_sum += std::asin(std::clamp(sin_dip, T(-1), T(1)));
-    w.ref_n += 1;
-    if (!s_.mag_ref_fixed) setMagRef(w.ref_norm_sum / T(w.ref_n), w.ref_dip_sum / T(w.ref_n));
+  T sin_dip;
+  if (in.acc_present && an > T(0)) {
+    sin_dip = -acc.dot(mag) / (an * mag.norm());
+  } else {
+    const QuatT& q = s_.q_earth_body;
+    const Vec3T up_body(T(2) * (q.x() * q.z() - q.w() * q.y()), T(2) * (q.y() * q.z() + q.w() * q.x()),
+                        T(1) - T(2) * (q.x() * q.x() + q.y() * q.y()));
+    sin_dip = -up_body.dot(mag) / mag.norm();
   }
-  // Still-window search (§3.8), on the low-passed samples (rest_filter_tau) so that sensor noise
-  // does not break the tests: the specific force stays near its first value with |f| near g, the
-  // rate near the window's mean, the field (9D) near its first value to the specific force's
-  // relative tolerance (a constant rotation turns the field, a bias does not), and the mean rate
-  // must be plausible as a bias: inside the √χ²₃(99 %) ellipsoid of gyr_bias_sigma0.
+  w.ref_norm_sum += mag.norm();
+  w.ref_dip_sum += std::asin(std::clamp(sin_dip, T(-1), T(1)));
+  w.ref_n += 1;
+  if (!s_.mag_ref_fixed) setMagRef(w.ref_norm_sum / T(w.ref_n), w.ref_dip_sum / T(w.ref_n));
+}
+
+// Still-window search (§3.8), on the low-passed samples (rest_filter_tau) so that sensor noise
+// does not break the tests: the specific force stays near its first value with |f| near g, the
+// rate near the window's mean, the field (9D) near its first value to the specific force's
+// relative tolerance (a constant rotation turns the field, a bias does not), and the mean rate
+// must be plausible as a bias: inside the √χ²₃(99 %) ellipsoid of gyr_bias_sigma0.
+template <typename T>
+bool Ekf21<T>::initWindowStill(const SampleIn& in) const {
+  const Ekf21InitWindow<T>& w = s_.init;
   const Vec3T& lg = s_.rest.lp_gyr;
   const Vec3T& la = s_.rest.lp_acc;
   const T rel_tol = c_.rest_acc / c_.gravity;
@@ -594,11 +593,66 @@ void Ekf21<T>::accumulateInit(const SampleIn& in) {
     const Vec3T lmean = w.lp_gyr / T(w.n);
     still = (lg - lmean).norm() < c_.rest_gyr && (la - w.acc_first).norm() < c_.rest_acc &&
             lmean.norm() < c_.init_bias_bound;
-    if (still && has_mag && w.mag_n > 0) {
+    if (still && in.mag_present && w.mag_n > 0) {
       still = (s_.rest.lp_mag - w.mag_first).norm() < rel_tol * w.mag_first.norm();
     }
   }
-  if (!still) {
+  return still;
+}
+
+// A still sample into the window's sums.
+template <typename T>
+void Ekf21<T>::addToInitWindow(const SampleIn& in) {
+  Ekf21InitWindow<T>& w = s_.init;
+  const Vec3T& gyr = in.gyr;
+  if (w.n == 0) w.acc_first = s_.rest.lp_acc;
+  if (in.mag_present && w.mag_n == 0) w.mag_first = s_.rest.lp_mag;
+  w.gyr += gyr;
+  w.gyr_sq += gyr.cwiseProduct(gyr);
+  w.lp_gyr += s_.rest.lp_gyr;
+  if (in.acc_present) {
+    w.acc += in.acc;
+    w.acc_n += 1;
+  }
+  if (in.mag_present) {
+    w.mag += in.mag;
+    w.mag_sq += in.mag.cwiseProduct(in.mag);
+    w.mag_n += 1;
+  }
+  w.n += 1;
+  w.win_time += in.dt;
+}
+
+// Initialise from a complete still window: its means and the sensor's own noise.
+template <typename T>
+void Ekf21<T>::initialiseFromWindow() {
+  const Ekf21InitWindow<T>& w = s_.init;
+  const T n = T(w.n);
+  const bool wm = w.mag_n > 0;  // a slower magnetometer is present on part of the samples
+  const Vec3T gmean = w.gyr / n;
+  const Vec3T mmean = wm ? Vec3T(w.mag / T(w.mag_n)) : Vec3T::Zero();
+  initialiseFrom(w.acc / T(w.acc_n), mmean, wm, true, gmean, w.win_time);
+  // The sensor's own noise, from the still window: per-sample variance averaged over the axes
+  // (the rest detector's thresholds follow from it).
+  if (w.n > 1) {
+    s_.rest.gyr_var = std::max(T(0), (w.gyr_sq / n - gmean.cwiseProduct(gmean)).sum() / T(3));
+    s_.rest.bias_var0 = s_.rest.gyr_var / n;
+    s_.rest.since_init = T(0);
+    if (w.mag_n > 1) {
+      s_.rest.mag_var = std::max(T(0), (w.mag_sq / T(w.mag_n) - mmean.cwiseProduct(mmean)).sum() / T(3));
+    }
+  }
+  s_.mag_ref_fixed = s_.mag_ref_fixed || wm;
+  s_.init_done = true;
+}
+
+template <typename T>
+void Ekf21<T>::accumulateInit(const SampleIn& in) {
+  Ekf21InitWindow<T>& w = s_.init;
+  w.time += in.dt;
+  if (in.mag_present) trackMagRef(in);
+  if (!initWindowStill(in)) {
+    // start the window again; the running field reference and the waiting time are kept
     const T keep_time = w.time;
     const T ref_norm_sum = w.ref_norm_sum, ref_dip_sum = w.ref_dip_sum;
     const long ref_n = w.ref_n;
@@ -608,40 +662,9 @@ void Ekf21<T>::accumulateInit(const SampleIn& in) {
     w.ref_dip_sum = ref_dip_sum;
     w.ref_n = ref_n;
   } else {
-    if (w.n == 0) w.acc_first = la;
-    if (has_mag && w.mag_n == 0) w.mag_first = s_.rest.lp_mag;
-    w.gyr += gyr;
-    w.gyr_sq += gyr.cwiseProduct(gyr);
-    w.lp_gyr += lg;
-    if (in.acc_present) {
-      w.acc += acc;
-      w.acc_n += 1;
-    }
-    if (has_mag) {
-      w.mag += mag;
-      w.mag_sq += mag.cwiseProduct(mag);
-      w.mag_n += 1;
-    }
-    w.n += 1;
-    w.win_time += dt;
+    addToInitWindow(in);
     if (w.win_time >= T(p_.init_window) && w.acc_n > 0) {
-      const T n = T(w.n);
-      const bool wm = w.mag_n > 0;  // a slower magnetometer is present on part of the samples
-      const Vec3T gmean = w.gyr / n;
-      const Vec3T mmean = wm ? Vec3T(w.mag / T(w.mag_n)) : Vec3T::Zero();
-      initialiseFrom(w.acc / T(w.acc_n), mmean, wm, true, gmean, w.win_time);
-      // The sensor's own noise, from the still window: per-sample variance averaged over the axes
-      // (the rest detector's thresholds follow from it).
-      if (w.n > 1) {
-        s_.rest.gyr_var = std::max(T(0), (w.gyr_sq / n - gmean.cwiseProduct(gmean)).sum() / T(3));
-        s_.rest.bias_var0 = s_.rest.gyr_var / n;
-        s_.rest.since_init = T(0);
-        if (w.mag_n > 1) {
-          s_.rest.mag_var = std::max(T(0), (w.mag_sq / T(w.mag_n) - mmean.cwiseProduct(mmean)).sum() / T(3));
-        }
-      }
-      s_.mag_ref_fixed = s_.mag_ref_fixed || wm;
-      s_.init_done = true;
+      initialiseFromWindow();
       return;
     }
   }

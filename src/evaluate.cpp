@@ -18,7 +18,6 @@
 #include <thread>
 
 #include "broad_detail.hpp"
-#include "orient/ekf21_smoother.hpp"
 
 namespace orient {
 
@@ -64,88 +63,26 @@ double parseNumber(const std::string& s, const std::string& file, std::size_t li
 
 }  // namespace
 
-FilterKind parseFilterKind(std::string_view name) {
-  if (name == "ekf21") return FilterKind::Ekf21;
-  if (name == "madgwick") return FilterKind::Madgwick;
-  if (name == "mahony") return FilterKind::Mahony;
-  std::string msg = "unknown filter '";
-  msg.append(name).append("' (expected ekf21, madgwick or mahony)");
-  throw UsageError(msg);
-}
-
-std::string_view filterName(FilterKind kind) noexcept {
-  switch (kind) {
-    case FilterKind::Ekf21:
-      return "ekf21";
-    case FilterKind::Madgwick:
-      return "madgwick";
-    case FilterKind::Mahony:
-      return "mahony";
-  }
-  return "?";
-}
-
 std::vector<Quat<double>> runFilter(const FilterConfig& config, const BroadTrial& trial) {
   if (!(trial.sampling_rate > 0.0)) throw DataError("<trial>", "sampling rate is not positive");
-  const double dt = 1.0 / trial.sampling_rate;
+  FilterConfig enu = config;
+  enu.ekf.frame = Frame::ENU;
+  AnyFilter filter(enu);
   const std::size_t n = trial.size();
+  const FilterRows rows{trial.imu_gyr.data(),
+                        trial.imu_acc.data(),
+                        config.use_mag ? trial.imu_mag.data() : nullptr,
+                        nullptr,
+                        n,
+                        1.0 / trial.sampling_rate};
   std::vector<Quat<double>> out(n);
-  auto run = [&](auto& filter) {
-    for (std::size_t i = 0; i < n; ++i) {
-      const Vec3<double> g = trial.imu_gyr.row(static_cast<Eigen::Index>(i)).transpose();
-      const Vec3<double> a = trial.imu_acc.row(static_cast<Eigen::Index>(i)).transpose();
-      if (config.use_mag) {
-        const Vec3<double> m = trial.imu_mag.row(static_cast<Eigen::Index>(i)).transpose();
-        filter.update(g, a, m, dt);
-      } else {
-        filter.update(g, a, dt);
-      }
-      out[i] = filter.quaternion();
-    }
-  };
-  if (config.smooth && (config.kind != FilterKind::Ekf21 || config.ekf.model != Ekf21Model::Compact)) {
-    throw UsageError(
-        "smoothing is implemented for the compact ekf21 filter only (not " +
-        std::string(config.kind == FilterKind::Ekf21 ? "model paper21" : filterName(config.kind)) + ")");
-  }
-  switch (config.kind) {
-    case FilterKind::Ekf21: {
-      Ekf21Params p = config.ekf;
-      p.frame = Frame::ENU;
-      if (config.smooth) {
-        Ekf21Smootherd sm(p);
-        sm.reserve(n);
-        for (std::size_t i = 0; i < n; ++i) {
-          const Vec3<double> g = trial.imu_gyr.row(static_cast<Eigen::Index>(i)).transpose();
-          const Vec3<double> a = trial.imu_acc.row(static_cast<Eigen::Index>(i)).transpose();
-          if (config.use_mag) {
-            const Vec3<double> m = trial.imu_mag.row(static_cast<Eigen::Index>(i)).transpose();
-            sm.update(g, a, m, dt);
-          } else {
-            sm.update(g, a, dt);
-          }
-        }
-        sm.smooth();
-        for (std::size_t i = 0; i < n; ++i) out[i] = sm.quaternion(i);
-      } else if (p.model == Ekf21Model::Paper21) {
-        Paper21d f(p, config.paper21);
-        run(f);
-      } else {
-        Ekf21d f(p);
-        run(f);
-      }
-      break;
-    }
-    case FilterKind::Madgwick: {
-      Madgwick<double> f(config.madgwick);
-      run(f);
-      break;
-    }
-    case FilterKind::Mahony: {
-      Mahony<double> f(config.mahony);
-      run(f);
-      break;
-    }
+  if (Ekf21Smoother<double>* sm = filter.smoother()) {
+    sm->reserve(n);
+    filter.updateRows(rows, [](std::size_t) {});
+    sm->smooth();
+    for (std::size_t i = 0; i < n; ++i) out[i] = sm->quaternion(i);
+  } else {
+    filter.updateRows(rows, [&](std::size_t i) { out[i] = filter.quaternion(); });
   }
   return out;
 }

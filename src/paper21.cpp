@@ -297,6 +297,124 @@ std::uint32_t Paper21<T>::finish(std::uint32_t flags) {
 }
 
 template <typename T>
+void Paper21<T>::restartAfterGap() {
+  const Paper21State<T> old = s_;
+  reset();
+  s_.q0_given = false;
+  s_.gyr_inflated = old.gyr_inflated;
+  s_.acc_inflated = old.acc_inflated;
+  s_.mag_inflated = old.mag_inflated;
+}
+
+template <typename T>
+std::uint32_t Paper21<T>::firstSample(const Vec3T& gyr, const Vec3T& acc, const Vec3T& m, bool acc_ok,
+                                      bool mag_usable, std::uint32_t flags) {
+  if (!acc_ok && !s_.q0_given) return finish(flags | kFlagAccSkipped | kFlagInitialising);
+  initialiseFrom(gyr, acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, T(0));
+  if (s_.q0_given) s_.init_done = true;  // an explicit start replaces the window search
+  s_.lp_gyr = gyr;
+  s_.lp_acc = acc;
+  s_.lp_started = true;
+  return finish(flags | (s_.init_done ? 0u : std::uint32_t(kFlagInitialising)));
+}
+
+template <typename T>
+std::uint32_t Paper21<T>::trackSample(const Vec3T& gyr, const Vec3T& acc, T dt, bool* saturated) {
+  std::uint32_t flags = 0;
+  if (s_.dt_mean > T(0) && dt > T(10) * s_.dt_mean) {
+    flags |= kFlagGap;
+  } else {
+    s_.dt_mean = s_.dt_mean > T(0) ? s_.dt_mean + T(0.01) * (dt - s_.dt_mean) : dt;
+  }
+  s_.last_dt = dt;
+  *saturated = false;
+  if (p_.gyr_range > 0) {
+    *saturated = (gyr.array().abs() >= T(p_.gyr_range) * T(0.999)).any();
+    if (*saturated) flags |= kFlagGyrSaturated;
+  }
+  const T k_lp = dt / (T(p_.rest_filter_tau) + dt);
+  s_.lp_gyr += k_lp * (gyr - s_.lp_gyr);
+  s_.lp_acc += k_lp * (acc - s_.lp_acc);
+  return flags;
+}
+
+template <typename T>
+void Paper21<T>::correctGyr(const Vec3T& gyr, T dt, bool saturated) {
+  Mat21& P = s_.P;
+  // Gyroscope: y_g = ω + x_g + v_g, H = [0, I, I, 0, 0, 0, 0].
+  const T r = (saturated ? c_.gyr_sat_n2 : c_.gyr_n2) / dt;
+  const Vec3T eps = gyr - s_.rate - s_.bias_gyr;
+  Mat213 C = P.template middleCols<3>(kRate) + P.template middleCols<3>(kBiasGyr);
+  Mat3<T> HPH = C.template middleRows<3>(kRate) + C.template middleRows<3>(kBiasGyr);
+  Mat3<T> S = HPH;
+  S.diagonal().array() += r;
+  const T d2 = eps.dot(S.llt().solve(eps));
+  s_.nis_gyr = d2;
+  if (p_.covariance_inflation && p21_.p21_rate_inflation && d2 > c_.gate) {
+    // Second step, state side: the rate changed faster than the random walk of ω allows (a
+    // manoeuvre), so the prior of ω is what is wrong: its rows and columns are scaled by
+    // √λ (λ = d²/c; P stays positive semi-definite), which raises the gain.
+    const T s = std::sqrt(d2 / c_.gate);
+    P.template middleRows<3>(kRate) *= s;
+    P.template middleCols<3>(kRate) *= s;
+    C = P.template middleCols<3>(kRate) + P.template middleCols<3>(kBiasGyr);
+    HPH = C.template middleRows<3>(kRate) + C.template middleRows<3>(kBiasGyr);
+    s_.gyr_inflated += 1;
+  }
+  bool unused = false;  // the gyroscope's second step is the state-side one above
+  measurementUpdate(eps, C, HPH, r, false, &unused);
+}
+
+template <typename T>
+std::uint32_t Paper21<T>::correctAcc(const Vec3T& acc, T dt) {
+  const Mat21& P = s_.P;
+  const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
+  // Accelerometer: y_a = R̃ᵀ (a + g e_z) + x_a + v_a; H = [R̃ᵀ[r×], 0, 0, R̃ᵀ, I, 0, 0], r = a + g e_z.
+  const Vec3T r_earth = s_.lin_acc_earth + Vec3T(T(0), T(0), c_.gravity);
+  const Mat3<T> Rt = R.transpose();
+  const Mat3<T> He = Rt * skew(r_earth);
+  const Vec3T eps = acc - (Rt * r_earth + s_.bias_acc);
+  const Mat213 C = P.template middleCols<3>(kEta) * He.transpose() + P.template middleCols<3>(kLinAcc) * R +
+                   P.template middleCols<3>(kBiasAcc);
+  const Mat3<T> HPH = He * C.template middleRows<3>(kEta) + Rt * C.template middleRows<3>(kLinAcc) +
+                      C.template middleRows<3>(kBiasAcc);
+  bool inflated = false;
+  s_.nis_acc = measurementUpdate(eps, C, HPH, c_.acc_n2 / dt, p_.covariance_inflation, &inflated);
+  if (!inflated) return 0;
+  s_.acc_inflated += 1;
+  return kFlagAccInflated | kFlagAccDisturbed;
+}
+
+template <typename T>
+std::uint32_t Paper21<T>::correctMag(const Vec3T& m, T dt) {
+  const Mat21& P = s_.P;
+  // Magnetometer: y_m = (1 − Γ²) R̃ᵀ m + x_m + v_m; H = [γ R̃ᵀ[m×], 0, 0, 0, 0, γ R̃ᵀ, I], γ = 1 − Γ².
+  const Mat3<T> Rq = s_.q_earth_body.toRotationMatrix();
+  const Mat3<T> Rt = c_.gamma_scale * Rq.transpose();
+  Mat3<T> He = Rt * skew(s_.field_earth);
+  // Ekf21Params::mag_heading_only (an addition beyond the paper): η is in the earth frame, so
+  // dropping its x, y columns keeps the field from tilting the estimate.
+  if (p_.mag_heading_only) He.template leftCols<2>().setZero();
+  const Vec3T eps = m - (Rt * s_.field_earth + s_.bias_mag);
+  const Mat213 C = P.template middleCols<3>(kEta) * He.transpose() +
+                   P.template middleCols<3>(kField) * Rt.transpose() + P.template middleCols<3>(kBiasMag);
+  const Mat3<T> HPH = He * C.template middleRows<3>(kEta) + Rt * C.template middleRows<3>(kField) +
+                      C.template middleRows<3>(kBiasMag);
+  bool inflated = false;
+  s_.nis_mag = measurementUpdate(eps, C, HPH, c_.mag_n2 / dt, p_.covariance_inflation, &inflated);
+  if (!inflated) return 0;
+  s_.mag_inflated += 1;
+  return kFlagMagInflated | kFlagMagDisturbed;
+}
+
+template <typename T>
+bool Paper21<T>::diverged() const {
+  const Mat21& P = s_.P;
+  return !P.diagonal().allFinite() || (P.diagonal().array() < T(0)).any() ||
+         !s_.q_earth_body.coeffs().allFinite() || !allFinite(s_.rate) || !allFinite(s_.bias_gyr);
+}
+
+template <typename T>
 std::uint32_t Paper21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt) {
   s_.samples += 1;
   const bool has_mag = mag != nullptr;
@@ -310,112 +428,23 @@ std::uint32_t Paper21<T>::step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* 
   const bool acc_ok = an > T(0.5) * c_.gravity && an < T(5) * c_.gravity;
   const bool mag_usable = has_mag && m.norm() > T(0) && m.norm() < T(1e4);
   if (s_.initialised && dt > T(p_.max_dt)) {
-    const Paper21State<T> old = s_;
-    reset();
-    s_.q0_given = false;
-    s_.gyr_inflated = old.gyr_inflated;
-    s_.acc_inflated = old.acc_inflated;
-    s_.mag_inflated = old.mag_inflated;
+    restartAfterGap();
     flags |= kFlagReinitialised;
   }
-  if (!s_.initialised) {
-    if (!acc_ok && !s_.q0_given) return finish(flags | kFlagAccSkipped | kFlagInitialising);
-    initialiseFrom(gyr, acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, T(0));
-    if (s_.q0_given) s_.init_done = true;  // an explicit start replaces the window search
-    s_.lp_gyr = gyr;
-    s_.lp_acc = acc;
-    s_.lp_started = true;
-    return finish(flags | (s_.init_done ? 0u : std::uint32_t(kFlagInitialising)));
-  }
-  if (s_.dt_mean > T(0) && dt > T(10) * s_.dt_mean) {
-    flags |= kFlagGap;
-  } else {
-    s_.dt_mean = s_.dt_mean > T(0) ? s_.dt_mean + T(0.01) * (dt - s_.dt_mean) : dt;
-  }
-  s_.last_dt = dt;
+  if (!s_.initialised) return firstSample(gyr, acc, m, acc_ok, mag_usable, flags);
   bool saturated = false;
-  if (p_.gyr_range > 0) {
-    saturated = (gyr.array().abs() >= T(p_.gyr_range) * T(0.999)).any();
-    if (saturated) flags |= kFlagGyrSaturated;
-  }
-  const T k_lp = dt / (T(p_.rest_filter_tau) + dt);
-  s_.lp_gyr += k_lp * (gyr - s_.lp_gyr);
-  s_.lp_acc += k_lp * (acc - s_.lp_acc);
-
+  flags |= trackSample(gyr, acc, dt, &saturated);
   propagate(dt);
-  Mat21& P = s_.P;
-  // Gyroscope: y_g = ω + x_g + v_g, H = [0, I, I, 0, 0, 0, 0].
-  {
-    const T r = (saturated ? c_.gyr_sat_n2 : c_.gyr_n2) / dt;
-    const Vec3T eps = gyr - s_.rate - s_.bias_gyr;
-    Mat213 C = P.template middleCols<3>(kRate) + P.template middleCols<3>(kBiasGyr);
-    Mat3<T> HPH = C.template middleRows<3>(kRate) + C.template middleRows<3>(kBiasGyr);
-    Mat3<T> S = HPH;
-    S.diagonal().array() += r;
-    const T d2 = eps.dot(S.llt().solve(eps));
-    s_.nis_gyr = d2;
-    if (p_.covariance_inflation && p21_.p21_rate_inflation && d2 > c_.gate) {
-      // Second step, state side: the rate changed faster than the random walk of ω allows (a
-      // manoeuvre), so the prior of ω is what is wrong: its rows and columns are scaled by
-      // √λ (λ = d²/c; P stays positive semi-definite), which raises the gain.
-      const T s = std::sqrt(d2 / c_.gate);
-      P.template middleRows<3>(kRate) *= s;
-      P.template middleCols<3>(kRate) *= s;
-      C = P.template middleCols<3>(kRate) + P.template middleCols<3>(kBiasGyr);
-      HPH = C.template middleRows<3>(kRate) + C.template middleRows<3>(kBiasGyr);
-      s_.gyr_inflated += 1;
-    }
-    bool unused = false;  // the gyroscope's second step is the state-side one above
-    measurementUpdate(eps, C, HPH, r, false, &unused);
-  }
+  correctGyr(gyr, dt, saturated);
   rotate(dt);
   if (!s_.init_done) {
     accumulateInit(gyr, acc, m, mag_usable, dt);
     if (!s_.init_done) flags |= kFlagInitialising;
   }
-  const Mat3<T> R = s_.q_earth_body.toRotationMatrix();
-  // Accelerometer: y_a = R̃ᵀ (a + g e_z) + x_a + v_a; H = [R̃ᵀ[r×], 0, 0, R̃ᵀ, I, 0, 0], r = a + g e_z.
-  if (acc_ok) {
-    const Vec3T r_earth = s_.lin_acc_earth + Vec3T(T(0), T(0), c_.gravity);
-    const Mat3<T> Rt = R.transpose();
-    const Mat3<T> He = Rt * skew(r_earth);
-    const Vec3T eps = acc - (Rt * r_earth + s_.bias_acc);
-    const Mat213 C = P.template middleCols<3>(kEta) * He.transpose() + P.template middleCols<3>(kLinAcc) * R +
-                     P.template middleCols<3>(kBiasAcc);
-    const Mat3<T> HPH = He * C.template middleRows<3>(kEta) + Rt * C.template middleRows<3>(kLinAcc) +
-                        C.template middleRows<3>(kBiasAcc);
-    bool inflated = false;
-    s_.nis_acc = measurementUpdate(eps, C, HPH, c_.acc_n2 / dt, p_.covariance_inflation, &inflated);
-    if (inflated) {
-      flags |= kFlagAccInflated | kFlagAccDisturbed;
-      s_.acc_inflated += 1;
-    }
-  } else {
-    flags |= kFlagAccSkipped;
-  }
-  // Magnetometer: y_m = (1 − Γ²) R̃ᵀ m + x_m + v_m; H = [γ R̃ᵀ[m×], 0, 0, 0, 0, γ R̃ᵀ, I], γ = 1 − Γ².
-  if (mag_usable && s_.field_earth.squaredNorm() > T(0)) {
-    const Mat3<T> Rq = s_.q_earth_body.toRotationMatrix();
-    const Mat3<T> Rt = c_.gamma_scale * Rq.transpose();
-    Mat3<T> He = Rt * skew(s_.field_earth);
-    // Ekf21Params::mag_heading_only (an addition beyond the paper): η is in the earth frame, so
-    // dropping its x, y columns keeps the field from tilting the estimate.
-    if (p_.mag_heading_only) He.template leftCols<2>().setZero();
-    const Vec3T eps = m - (Rt * s_.field_earth + s_.bias_mag);
-    const Mat213 C = P.template middleCols<3>(kEta) * He.transpose() +
-                     P.template middleCols<3>(kField) * Rt.transpose() + P.template middleCols<3>(kBiasMag);
-    const Mat3<T> HPH = He * C.template middleRows<3>(kEta) + Rt * C.template middleRows<3>(kField) +
-                        C.template middleRows<3>(kBiasMag);
-    bool inflated = false;
-    s_.nis_mag = measurementUpdate(eps, C, HPH, c_.mag_n2 / dt, p_.covariance_inflation, &inflated);
-    if (inflated) {
-      flags |= kFlagMagInflated | kFlagMagDisturbed;
-      s_.mag_inflated += 1;
-    }
-  }
+  flags |= acc_ok ? correctAcc(acc, dt) : std::uint32_t(kFlagAccSkipped);
+  if (mag_usable && s_.field_earth.squaredNorm() > T(0)) flags |= correctMag(m, dt);
   // Divergence guard: a non-finite state or covariance diagonal starts over from this sample.
-  if (!P.diagonal().allFinite() || (P.diagonal().array() < T(0)).any() ||
-      !s_.q_earth_body.coeffs().allFinite() || !allFinite(s_.rate) || !allFinite(s_.bias_gyr)) {
+  if (diverged()) {
     reset();
     initialiseFrom(gyr, acc_ok ? acc : Vec3T(T(0), T(0), c_.gravity), m, mag_usable, false, T(0));
     flags |= kFlagReinitialised;

@@ -12,6 +12,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "orient/filter.hpp"
+
 namespace orient {
 namespace {
 
@@ -20,7 +22,8 @@ constexpr const char* kAxisNames[3] = {"x", "y", "z"};
 
 using ojson = nlohmann::ordered_json;
 
-/// Run Ekf21 over `rec`, calling `visit(i, filter)` after every sample.
+/// Run the compact Ekf21 over `rec` (AnyFilter; the traces read its covariance layout, so
+/// params.model is not consulted), calling `visit(i, filter)` after every sample.
 template <typename Visit>
 void runFilter(const Recording& rec, const Ekf21Params& params, const std::optional<Quat<double>>& q0,
                double q0_sigma_rad, Visit&& visit) {
@@ -31,21 +34,19 @@ void runFilter(const Recording& rec, const Ekf21Params& params, const std::optio
       (rec.has_mag && static_cast<std::size_t>(rec.mag_body.rows()) != n)) {
     throw std::invalid_argument("runEkf21Trace: the recording's time and sensor matrices differ in length");
   }
-  Ekf21d filter(params);
+  FilterConfig config;
+  config.ekf = params;
+  config.ekf.model = Ekf21Model::Compact;
+  AnyFilter filter(config);
   if (q0) filter.setInitialOrientation(q0->normalized(), q0_sigma_rad);
-  const double dt0 = rec.fs_hz > 0 ? 1.0 / rec.fs_hz : 0.01;
-  for (std::size_t i = 0; i < n; ++i) {
-    const double dt = i == 0 ? dt0 : rec.t[i] - rec.t[i - 1];
-    const Vec3<double> g = rec.gyr_body.row(static_cast<Eigen::Index>(i)).transpose();
-    const Vec3<double> a = rec.acc_body.row(static_cast<Eigen::Index>(i)).transpose();
-    if (rec.has_mag) {
-      const Vec3<double> m = rec.mag_body.row(static_cast<Eigen::Index>(i)).transpose();
-      filter.update(g, a, m, dt);
-    } else {
-      filter.update(g, a, dt);
-    }
-    visit(i, filter);
-  }
+  const Ekf21d& ekf = *filter.ekf21();
+  const FilterRows rows{rec.gyr_body.data(),
+                        rec.acc_body.data(),
+                        rec.has_mag ? rec.mag_body.data() : nullptr,
+                        rec.t.data(),
+                        n,
+                        rec.fs_hz > 0 ? 1.0 / rec.fs_hz : 0.01};
+  filter.updateRows(rows, [&](std::size_t i) { visit(i, ekf); });
 }
 
 std::vector<double> column(const MatX3RowMajor& m, int k) {
@@ -389,6 +390,92 @@ std::string formatAnalysisTable(const AnalysisResult& r) {
 
 namespace {
 
+/// The trace's inputs (writeTraceCsv): the recording, the filter trace, optional error series and
+/// reference orientations.
+struct TraceInputs {
+  const Recording& rec;
+  const FilterTrace& tr;
+  const ErrorSeries* errors;
+  std::span<const std::uint8_t> error_mask;
+  std::span<const Quat<double>> reference;
+};
+
+/// Every series has the recording's length (`what` names the caller in the messages).
+void checkTraceLengths(const std::string& w, const TraceInputs& in, std::size_t stride) {
+  const std::size_t n = in.rec.size();
+  if (stride == 0) throw std::invalid_argument(w + ": stride must be >= 1");
+  if (in.tr.size() != n) throw std::invalid_argument(w + ": trace and recording differ in length");
+  if (in.errors && in.errors->size() != n) throw std::invalid_argument(w + ": error series length differs");
+  if (in.errors && !in.error_mask.empty() && in.error_mask.size() != n) {
+    throw std::invalid_argument(w + ": error mask length differs");
+  }
+  if (!in.reference.empty() && in.reference.size() != n)
+    throw std::invalid_argument(w + ": reference length differs");
+}
+
+constexpr const char* kTraceGroups[] = {"gyr",      "acc",       "mag",       "rate",
+                                        "lin_acc",  "field",     "bias_gyr",  "bias_acc",
+                                        "bias_mag", "sigma_gyr", "sigma_acc", "sigma_mag"};
+
+/// The trace's column names.
+std::vector<std::string> traceColumns(const TraceInputs& in) {
+  std::vector<std::string> cols{"t"};
+  const auto axes = [&](int g) {
+    for (const char* a : kAxisNames) cols.push_back(std::string(kTraceGroups[g]).append("_").append(a));
+  };
+  for (int g = 0; g < 6; ++g) axes(g);
+  for (const char* c : {"qw", "qx", "qy", "qz", "roll_deg", "pitch_deg", "yaw_deg"}) cols.emplace_back(c);
+  for (int g = 6; g < 12; ++g) axes(g);
+  cols.emplace_back("flags");
+  if (in.errors) {
+    for (const char* c : {"err_total_deg", "err_heading_deg", "err_inclination_deg", "err_mask"})
+      cols.emplace_back(c);
+  }
+  if (!in.reference.empty()) {
+    for (const char* c :
+         {"ref_qw", "ref_qx", "ref_qy", "ref_qz", "ref_roll_deg", "ref_pitch_deg", "ref_yaw_deg"})
+      cols.emplace_back(c);
+  }
+  return cols;
+}
+
+/// Row iu of the trace into `row` (traceColumns() order); returns the number of values written.
+std::size_t traceRow(const TraceInputs& in, std::size_t iu, std::vector<double>& row) {
+  const Recording& rec = in.rec;
+  const FilterTrace& tr = in.tr;
+  const MatX3RowMajor* m1[6] = {&rec.gyr_body, &rec.acc_body,    &rec.mag_body,
+                                &tr.rate_body, &tr.lin_acc_body, &tr.field_body};
+  const MatX3RowMajor* m2[6] = {&tr.bias_gyr,  &tr.bias_acc,  &tr.bias_mag,
+                                &tr.sigma_gyr, &tr.sigma_acc, &tr.sigma_mag};
+  const auto i = static_cast<Eigen::Index>(iu);
+  std::size_t c = 0;
+  row[c++] = rec.t[iu];
+  for (const MatX3RowMajor* m : m1) {
+    for (int k = 0; k < 3; ++k) row[c++] = (*m)(i, k);
+  }
+  for (int k = 0; k < 4; ++k) row[c++] = tr.quat(i, k);
+  for (int k = 0; k < 3; ++k) row[c++] = tr.euler_deg(i, k);
+  for (const MatX3RowMajor* m : m2) {
+    for (int k = 0; k < 3; ++k) row[c++] = (*m)(i, k);
+  }
+  row[c++] = static_cast<double>(tr.flags[iu]);
+  if (in.errors) {
+    row[c++] = in.errors->total_deg[iu];
+    row[c++] = in.errors->heading_deg[iu];
+    row[c++] = in.errors->inclination_deg[iu];
+    row[c++] = in.error_mask.empty() ? 1.0 : (in.error_mask[iu] ? 1.0 : 0.0);
+  }
+  if (!in.reference.empty()) {
+    const Quat<double>& q = in.reference[iu];
+    const Vec4<double> wxyz = toWxyz(q);
+    for (int k = 0; k < 4; ++k) row[c++] = wxyz(k);
+    const Vec3<double> e = wxyz.allFinite() && q.norm() > 1e-9 ? Vec3<double>(quatToEuler(q) * rad2deg(1.0))
+                                                               : Vec3<double>::Constant(kNaN);
+    for (int k = 0; k < 3; ++k) row[c++] = e(k);
+  }
+  return c;
+}
+
 /// The columns of the trace (writeTraceCsv) and, row by row, their values: `emit(row)` for every
 /// stride-th sample. Checks the lengths first (`what` names the caller in the messages).
 template <typename Emit>
@@ -396,69 +483,13 @@ std::vector<std::string> forEachTraceRow(const char* what, const Recording& rec,
                                          const ErrorSeries* errors, std::span<const std::uint8_t> error_mask,
                                          std::size_t stride, std::span<const Quat<double>> reference,
                                          bool header_only, Emit&& emit) {
-  const std::size_t n = rec.size();
-  const std::string w(what);
-  if (stride == 0) throw std::invalid_argument(w + ": stride must be >= 1");
-  if (tr.size() != n) throw std::invalid_argument(w + ": trace and recording differ in length");
-  if (errors && errors->size() != n) throw std::invalid_argument(w + ": error series length differs");
-  if (errors && !error_mask.empty() && error_mask.size() != n) {
-    throw std::invalid_argument(w + ": error mask length differs");
-  }
-  if (!reference.empty() && reference.size() != n)
-    throw std::invalid_argument(w + ": reference length differs");
-  std::vector<std::string> cols{"t"};
-  const char* groups[] = {"gyr",      "acc",      "mag",      "rate",      "lin_acc",   "field",
-                          "bias_gyr", "bias_acc", "bias_mag", "sigma_gyr", "sigma_acc", "sigma_mag"};
-  for (int g = 0; g < 6; ++g) {
-    for (const char* a : kAxisNames) cols.push_back(std::string(groups[g]).append("_").append(a));
-  }
-  for (const char* c : {"qw", "qx", "qy", "qz", "roll_deg", "pitch_deg", "yaw_deg"}) cols.emplace_back(c);
-  for (int g = 6; g < 12; ++g) {
-    for (const char* a : kAxisNames) cols.push_back(std::string(groups[g]).append("_").append(a));
-  }
-  cols.emplace_back("flags");
-  if (errors) {
-    for (const char* c : {"err_total_deg", "err_heading_deg", "err_inclination_deg", "err_mask"})
-      cols.emplace_back(c);
-  }
-  if (!reference.empty()) {
-    for (const char* c :
-         {"ref_qw", "ref_qx", "ref_qy", "ref_qz", "ref_roll_deg", "ref_pitch_deg", "ref_yaw_deg"})
-      cols.emplace_back(c);
-  }
+  const TraceInputs in{rec, tr, errors, error_mask, reference};
+  checkTraceLengths(what, in, stride);
+  std::vector<std::string> cols = traceColumns(in);
   if (header_only) return cols;
-  const MatX3RowMajor* m1[6] = {&rec.gyr_body, &rec.acc_body,    &rec.mag_body,
-                                &tr.rate_body, &tr.lin_acc_body, &tr.field_body};
-  const MatX3RowMajor* m2[6] = {&tr.bias_gyr,  &tr.bias_acc,  &tr.bias_mag,
-                                &tr.sigma_gyr, &tr.sigma_acc, &tr.sigma_mag};
   std::vector<double> row(cols.size());
-  for (std::size_t iu = 0; iu < n; iu += stride) {
-    const auto i = static_cast<Eigen::Index>(iu);
-    std::size_t c = 0;
-    row[c++] = rec.t[iu];
-    for (const MatX3RowMajor* m : m1) {
-      for (int k = 0; k < 3; ++k) row[c++] = (*m)(i, k);
-    }
-    for (int k = 0; k < 4; ++k) row[c++] = tr.quat(i, k);
-    for (int k = 0; k < 3; ++k) row[c++] = tr.euler_deg(i, k);
-    for (const MatX3RowMajor* m : m2) {
-      for (int k = 0; k < 3; ++k) row[c++] = (*m)(i, k);
-    }
-    row[c++] = static_cast<double>(tr.flags[iu]);
-    if (errors) {
-      row[c++] = errors->total_deg[iu];
-      row[c++] = errors->heading_deg[iu];
-      row[c++] = errors->inclination_deg[iu];
-      row[c++] = error_mask.empty() ? 1.0 : (error_mask[iu] ? 1.0 : 0.0);
-    }
-    if (!reference.empty()) {
-      const Quat<double>& q = reference[iu];
-      const Vec4<double> wxyz = toWxyz(q);
-      for (int k = 0; k < 4; ++k) row[c++] = wxyz(k);
-      const Vec3<double> e = wxyz.allFinite() && q.norm() > 1e-9 ? Vec3<double>(quatToEuler(q) * rad2deg(1.0))
-                                                                 : Vec3<double>::Constant(kNaN);
-      for (int k = 0; k < 3; ++k) row[c++] = e(k);
-    }
+  for (std::size_t iu = 0; iu < rec.size(); iu += stride) {
+    traceRow(in, iu, row);
     emit(std::span<const double>(row));
   }
   return cols;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <random>
 #include <stdexcept>
 
@@ -112,9 +113,7 @@ double turnEnvelope(const SimTurn& tu, double t) {
   return 0.5 - 0.5 * std::cos(kPi * x);
 }
 
-}  // namespace
-
-SimResult simulate(const SimConfig& c) {
+void validateConfig(const SimConfig& c) {
   if (!(c.rate_hz > 0) || !(c.duration > 0)) {
     throw std::invalid_argument("simulate: rate_hz and duration must be positive");
   }
@@ -136,64 +135,27 @@ SimResult simulate(const SimConfig& c) {
   if (c.poses < 0 || (c.poses > 0 && (!(c.pose_move > 0) || !(c.pose_hold >= 0)))) {
     throw std::invalid_argument("simulate: poses must be >= 0, pose_move > 0 and pose_hold >= 0");
   }
-  SimResult res;
-  res.config = c;
-  const double dt = 1.0 / c.rate_hz;
-  const std::size_t n = static_cast<std::size_t>(std::llround(c.duration * c.rate_hz));
-  res.imu.reserve(n);
-  res.truth.reserve(n);
+}
 
-  std::mt19937_64 rng(c.seed);
-  std::normal_distribution<double> N(0.0, 1.0);
-  std::uniform_real_distribution<double> U(0.0, 1.0);
-  auto randn3 = [&]() { return Vec3<double>(N(rng), N(rng), N(rng)); };
-
-  // Angular rate: per axis a sum of 4 sinusoids (0.05–0.8 Hz), normalised to peak ≈ max rate.
-  struct Comp {
-    double f, phase, amp;
-  };
-  Comp comps[3][4];
-  for (auto& axis : comps) {
-    for (auto& k : axis) {
-      k.f = 0.05 + 0.75 * U(rng);
-      k.phase = 2 * kPi * U(rng);
-      k.amp = 0.5 + 0.5 * U(rng);
-    }
-  }
-  double amp_sum = 0;
-  for (auto& k : comps[0]) amp_sum += k.amp;
-  const double peak = c.max_rate_dps * kPi / 180.0;
-  // The norm of the 3-axis rate can reach √3 times one axis' peak; scale so |ω| ≤ max rate.
-  const double scale = amp_sum > 0 ? peak / (amp_sum * std::sqrt(3.0)) * 1.6 : 0.0;
-
-  Quat<double> q = Quat<double>::Identity();
-  if (c.random_initial) {
-    q = Quat<double>(N(rng), N(rng), N(rng), N(rng)).normalized();
-  }
-  const double dip = c.dip_deg * kPi / 180.0;
-  const Vec3<double> m_n(0, c.field_norm * std::cos(dip), -c.field_norm * std::sin(dip));
-  const Vec3<double> g_up(0, 0, c.gravity);
-
-  // --- optional features (their own generators, see featureRng) ---
-  // Gyroscope scale factors and misalignment: K_g = diag(1 + s) · A.
-  const bool has_kg = !c.gyr_scale_error.isZero() || c.gyr_misalignment_deg != 0;
+// Gyroscope scale factors and misalignment: K_g = diag(1 + s) · A (its own generator).
+Mat3<double> gyroMatrix(const SimConfig& c) {
   Mat3<double> kg = Mat3<double>::Identity();
-  if (has_kg) {
-    std::mt19937_64 g = featureRng(c.seed, 1);
-    std::normal_distribution<double> Nf(0.0, 1.0);  // own distributions: N caches a second value
-    const double th = c.gyr_misalignment_deg * kPi / 180.0;
-    for (int a = 0; a < 3; ++a) {
-      const Vec3<double> e = Vec3<double>::Unit(a);
-      Vec3<double> u(Nf(g), Nf(g), Nf(g));
-      u -= u.dot(e) * e;
-      u.normalize();
-      kg.row(a) = ((1.0 + c.gyr_scale_error(a)) * (std::cos(th) * e + std::sin(th) * u)).transpose();
-    }
+  std::mt19937_64 g = featureRng(c.seed, 1);
+  std::normal_distribution<double> Nf(0.0, 1.0);  // own distributions: the main one caches a second value
+  const double th = c.gyr_misalignment_deg * kPi / 180.0;
+  for (int a = 0; a < 3; ++a) {
+    const Vec3<double> e = Vec3<double>::Unit(a);
+    Vec3<double> u(Nf(g), Nf(g), Nf(g));
+    u -= u.dot(e) * e;
+    u.normalize();
+    kg.row(a) = ((1.0 + c.gyr_scale_error(a)) * (std::cos(th) * e + std::sin(th) * u)).transpose();
   }
-  const bool has_ka = c.acc_matrix != Mat3<double>::Identity();
-  const bool has_soft = c.mag_soft_iron != Mat3<double>::Identity();
-  const double gyr_range = c.gyr_range_dps * kPi / 180.0;
+  return kg;
+}
 
+// Translation bursts: random components, scaled so that the acceleration's peak norm over the
+// segment's n samples (dt apart) is peak_acc.
+std::vector<TranslationPlan> planTranslations(const SimConfig& c, std::size_t n, double dt) {
   std::vector<TranslationPlan> trans;
   for (std::size_t k = 0; k < c.translations.size(); ++k) {
     std::mt19937_64 g = featureRng(c.seed, 2, k);
@@ -208,7 +170,6 @@ SimResult simulate(const SimConfig& c) {
         axis.push_back(Sinusoid{om, 2 * kPi * Uf(g), (0.5 + 0.5 * Uf(g)) / (om * om)});
       }
     }
-    // Scale the acceleration's peak norm over the segment's samples to peak_acc.
     double peak_a = 0;
     Vec3<double> p, a;
     for (std::size_t i = 0; i < n; ++i) {
@@ -220,7 +181,10 @@ SimResult simulate(const SimConfig& c) {
     pl.scale = peak_a > 0 ? pl.seg.peak_acc / peak_a : 0.0;
     trans.push_back(std::move(pl));
   }
+  return trans;
+}
 
+std::vector<VibrationPlan> planVibrations(const SimConfig& c) {
   std::vector<VibrationPlan> vibs;
   for (std::size_t k = 0; k < c.vibrations.size(); ++k) {
     std::mt19937_64 g = featureRng(c.seed, 3, k);
@@ -238,140 +202,267 @@ SimResult simulate(const SimConfig& c) {
     for (auto& axis : pl.gyr) draw(axis, pl.seg.gyr_rms);
     vibs.push_back(std::move(pl));
   }
+  return vibs;
+}
 
-  // Still poses: targets with evenly spread "up" directions and random headings.
+// Still poses: targets with evenly spread "up" directions and random headings.
+std::vector<Quat<double>> planPoses(const SimConfig& c) {
   std::vector<Quat<double>> pose_q;
-  if (c.poses > 0) {
-    std::mt19937_64 g = featureRng(c.seed, 4);
-    std::uniform_real_distribution<double> Uf(0.0, 1.0);
-    const double golden = kPi * (3.0 - std::sqrt(5.0));
-    for (int k = 0; k < c.poses; ++k) {
-      const double z = 1.0 - 2.0 * (k + 0.5) / c.poses, r = std::sqrt(std::max(0.0, 1 - z * z));
-      const Vec3<double> up_body(r * std::cos(golden * k), r * std::sin(golden * k), z);
-      const Quat<double> align = Quat<double>::FromTwoVectors(up_body, Vec3<double>::UnitZ());
-      const Quat<double> head(Eigen::AngleAxis<double>(2 * kPi * Uf(g), Vec3<double>::UnitZ()));
-      pose_q.push_back((head * align).normalized());
+  if (c.poses <= 0) return pose_q;
+  std::mt19937_64 g = featureRng(c.seed, 4);
+  std::uniform_real_distribution<double> Uf(0.0, 1.0);
+  const double golden = kPi * (3.0 - std::sqrt(5.0));
+  for (int k = 0; k < c.poses; ++k) {
+    const double z = 1.0 - 2.0 * (k + 0.5) / c.poses, r = std::sqrt(std::max(0.0, 1 - z * z));
+    const Vec3<double> up_body(r * std::cos(golden * k), r * std::sin(golden * k), z);
+    const Quat<double> align = Quat<double>::FromTwoVectors(up_body, Vec3<double>::UnitZ());
+    const Quat<double> head(Eigen::AngleAxis<double>(2 * kPi * Uf(g), Vec3<double>::UnitZ()));
+    pose_q.push_back((head * align).normalized());
+  }
+  return pose_q;
+}
+
+// Earth-frame magnetic disturbance at t (sum of the active ones, with their ramps).
+Vec3<double> magDisturbance(const SimConfig& c, double t) {
+  Vec3<double> d_n = Vec3<double>::Zero();
+  for (const auto& d : c.mag_disturbances) {
+    double k = 0;
+    if (t >= d.t_start && t < d.t_end) {
+      k = 1;
+      if (d.ramp > 0) k = std::min({1.0, (t - d.t_start) / d.ramp, (d.t_end - t) / d.ramp});
+    }
+    d_n += k * d.field_earth;
+  }
+  return d_n;
+}
+
+// The vibration's linear acceleration and spurious rate at t (body frame).
+struct VibrationAt {
+  bool on = false;
+  Vec3<double> acc = Vec3<double>::Zero(), gyr = Vec3<double>::Zero();
+};
+VibrationAt vibrationAt(const std::vector<VibrationPlan>& vibs, double t) {
+  VibrationAt v;
+  for (const auto& pl : vibs) {
+    if (t < pl.seg.t_start || t >= pl.seg.t_end) continue;
+    v.on = true;
+    for (int k = 0; k < 3; ++k) {
+      v.acc(k) += sumSin(pl.acc[k], t);
+      v.gyr(k) += sumSin(pl.gyr[k], t);
     }
   }
-  int pose_planned = -1;
-  Vec3<double> pose_rv = Vec3<double>::Zero();
+  return v;
+}
 
-  Vec3<double> bg = c.gyr_bias, ba = c.acc_bias, bm = c.mag_bias;
-  const double sg = c.gyr_noise / std::sqrt(dt), sa = c.acc_noise / std::sqrt(dt),
-               sm = c.mag_noise / std::sqrt(dt);
-  for (std::size_t i = 0; i < n; ++i) {
-    const double t = static_cast<double>(i) * dt;
-    const double env = motionEnvelope(c, t);
-    // Rotation beyond the random one: turns about earth axes and moves between poses (body frame).
-    Vec3<double> w_extra = Vec3<double>::Zero();
-    if (!c.turns.empty()) {
-      Vec3<double> w_earth = Vec3<double>::Zero();
-      for (const auto& tu : c.turns) {
-        const double k = turnEnvelope(tu, t);
-        if (k > 0) w_earth += k * tu.rate_dps * kPi / 180.0 * tu.axis_earth.normalized();
+// The simulation's state from sample to sample: the main generator (rotation components, initial
+// orientation, bias random walks, noise), the feature plans and the true orientation and biases.
+class Simulator {
+ public:
+  explicit Simulator(const SimConfig& c)
+      : c_(c),
+        dt_(1.0 / c.rate_hz),
+        n_(static_cast<std::size_t>(std::llround(c.duration * c.rate_hz))),
+        rng_(c.seed) {
+    drawRotation();
+    if (c.random_initial) q_ = Quat<double>(N_(rng_), N_(rng_), N_(rng_), N_(rng_)).normalized();
+    const double dip = c.dip_deg * kPi / 180.0;
+    m_n_ = Vec3<double>(0, c.field_norm * std::cos(dip), -c.field_norm * std::sin(dip));
+    g_up_ = Vec3<double>(0, 0, c.gravity);
+    // --- optional features (their own generators, see featureRng) ---
+    has_kg_ = !c.gyr_scale_error.isZero() || c.gyr_misalignment_deg != 0;
+    if (has_kg_) kg_ = gyroMatrix(c);
+    has_ka_ = c.acc_matrix != Mat3<double>::Identity();
+    has_soft_ = c.mag_soft_iron != Mat3<double>::Identity();
+    gyr_range_ = c.gyr_range_dps * kPi / 180.0;
+    trans_ = planTranslations(c, n_, dt_);
+    vibs_ = planVibrations(c);
+    pose_q_ = planPoses(c);
+    bg_ = c.gyr_bias;
+    ba_ = c.acc_bias;
+    bm_ = c.mag_bias;
+    sg_ = c.gyr_noise / std::sqrt(dt_);
+    sa_ = c.acc_noise / std::sqrt(dt_);
+    sm_ = c.mag_noise / std::sqrt(dt_);
+  }
+
+  SimResult run() {
+    SimResult res;
+    res.config = c_;
+    res.imu.reserve(n_);
+    res.truth.reserve(n_);
+    for (std::size_t i = 0; i < n_; ++i) step(i, res);
+    return res;
+  }
+
+ private:
+  Vec3<double> randn3() { return Vec3<double>(N_(rng_), N_(rng_), N_(rng_)); }
+
+  // Angular rate: per axis a sum of 4 sinusoids (0.05–0.8 Hz), normalised to peak ≈ max rate.
+  void drawRotation() {
+    for (auto& axis : comps_) {
+      for (auto& k : axis) {
+        k.f = 0.05 + 0.75 * U_(rng_);
+        k.phase = 2 * kPi * U_(rng_);
+        k.amp = 0.5 + 0.5 * U_(rng_);
       }
-      if (!w_earth.isZero()) w_extra += q.toRotationMatrix().transpose() * w_earth;
     }
-    if (c.poses > 0 && t >= c.still_start) {
-      const double period = c.pose_move + c.pose_hold;
-      const auto seg = static_cast<int>(std::floor((t - c.still_start) / period));
-      const double tau = t - c.still_start - seg * period;
-      if (seg < c.poses && tau < c.pose_move) {
-        if (seg != pose_planned) {  // plan the move from the current attitude to pose `seg`
-          pose_rv = logQuat<double>(q.conjugate() * pose_q[static_cast<std::size_t>(seg)]);
-          pose_planned = seg;
-        }
-        // ∫ (π / 2T) sin(π τ / T) dτ over [0, T] = 1
-        w_extra += pose_rv * (kPi / (2 * c.pose_move)) * std::sin(kPi * tau / c.pose_move);
-      }
-    }
+    double amp_sum = 0;
+    for (auto& k : comps_[0]) amp_sum += k.amp;
+    peak_ = c_.max_rate_dps * kPi / 180.0;
+    // The norm of the 3-axis rate can reach √3 times one axis' peak; scale so |ω| ≤ max rate.
+    scale_ = amp_sum > 0 ? peak_ / (amp_sum * std::sqrt(3.0)) * 1.6 : 0.0;
+  }
+
+  // The random rotation's rate at t under the motion envelope env (body frame).
+  Vec3<double> randomRate(double env, double t) const {
     Vec3<double> w = Vec3<double>::Zero();
-    if (env > 0) {
-      for (int a = 0; a < 3; ++a) {
-        double v = 0;
-        for (const auto& k : comps[a]) v += k.amp * std::sin(2 * kPi * k.f * t + k.phase);
-        w(a) = env * scale * v;
-      }
-      if (w.norm() > peak && peak > 0) w *= peak / w.norm();
+    if (env <= 0) return w;
+    for (int a = 0; a < 3; ++a) {
+      double v = 0;
+      for (const auto& k : comps_[a]) v += k.amp * std::sin(2 * kPi * k.f * t + k.phase);
+      w(a) = env * scale_ * v;
     }
-    if (!w_extra.isZero()) w += w_extra;
-    if (i > 0) q = (q * expQuat<double>(w * dt)).normalized();
-    // biases: constant + random walk
-    if (i > 0) {
-      bg += c.gyr_bias_rw * std::sqrt(dt) * randn3();
-      ba += c.acc_bias_rw * std::sqrt(dt) * randn3();
-      bm += c.mag_bias_rw * std::sqrt(dt) * randn3();
+    if (w.norm() > peak_ && peak_ > 0) w *= peak_ / w.norm();
+    return w;
+  }
+
+  // Rotation beyond the random one: turns about earth axes (body frame); none while no turn is active.
+  std::optional<Vec3<double>> turnRate(double t) const {
+    Vec3<double> w_earth = Vec3<double>::Zero();
+    for (const auto& tu : c_.turns) {
+      const double k = turnEnvelope(tu, t);
+      if (k > 0) w_earth += k * tu.rate_dps * kPi / 180.0 * tu.axis_earth.normalized();
     }
+    if (w_earth.isZero()) return std::nullopt;
+    return Vec3<double>(q_.toRotationMatrix().transpose() * w_earth);
+  }
+
+  // Rotation beyond the random one: the moves between still poses (body frame); none while holding.
+  std::optional<Vec3<double>> poseRate(double t) {
+    const double period = c_.pose_move + c_.pose_hold;
+    const auto seg = static_cast<int>(std::floor((t - c_.still_start) / period));
+    const double tau = t - c_.still_start - seg * period;
+    if (seg >= c_.poses || tau >= c_.pose_move) return std::nullopt;
+    if (seg != pose_planned_) {  // plan the move from the current attitude to pose `seg`
+      pose_rv_ = logQuat<double>(q_.conjugate() * pose_q_[static_cast<std::size_t>(seg)]);
+      pose_planned_ = seg;
+    }
+    // ∫ (π / 2T) sin(π τ / T) dτ over [0, T] = 1
+    return Vec3<double>(pose_rv_ * (kPi / (2 * c_.pose_move)) * std::sin(kPi * tau / c_.pose_move));
+  }
+
+  // Earth-frame linear acceleration (shaking and translations) at t; p_n gets the translations' position.
+  Vec3<double> linearAcc(double t, Vec3<double>& p_n) const {
     Vec3<double> a_n = Vec3<double>::Zero();
-    for (const auto& s : c.shaking) {
+    for (const auto& s : c_.shaking) {
       if (t >= s.t_start && t < s.t_end)
         a_n += s.amplitude * std::sin(2 * kPi * s.frequency * t) * s.dir_earth.normalized();
     }
-    Vec3<double> p_n = Vec3<double>::Zero();
-    for (const auto& pl : trans) {
+    p_n.setZero();
+    for (const auto& pl : trans_) {
       Vec3<double> p, a;
       evalTranslation(pl, t, p, a);
       p_n += p;
       a_n += a;
     }
-    bool vib_on = false;
-    Vec3<double> vib_a = Vec3<double>::Zero(), vib_g = Vec3<double>::Zero();
-    for (const auto& pl : vibs) {
-      if (t < pl.seg.t_start || t >= pl.seg.t_end) continue;
-      vib_on = true;
-      for (int k = 0; k < 3; ++k) {
-        vib_a(k) += sumSin(pl.acc[k], t);
-        vib_g(k) += sumSin(pl.gyr[k], t);
-      }
+    return a_n;
+  }
+
+  // The sensor readings of the true motion. (The plain model's expressions are kept as they were,
+  // so that its output stays bit-identical.)
+  void measure(SimSample& s, const Mat3<double>& R, const Vec3<double>& w, const Vec3<double>& a_n,
+               const Vec3<double>& d_n, const VibrationAt& vib) {
+    if (has_kg_ || vib.on) {
+      const Vec3<double> gw = has_kg_ ? Vec3<double>(kg_ * w) : w;
+      s.gyr_body = gw + vib.gyr + bg_ + sg_ * randn3();
+    } else {
+      s.gyr_body = w + bg_ + sg_ * randn3();
     }
-    Vec3<double> d_n = Vec3<double>::Zero();
-    for (const auto& d : c.mag_disturbances) {
-      double k = 0;
-      if (t >= d.t_start && t < d.t_end) {
-        k = 1;
-        if (d.ramp > 0) k = std::min({1.0, (t - d.t_start) / d.ramp, (d.t_end - t) / d.ramp});
-      }
-      d_n += k * d.field_earth;
+    if (gyr_range_ > 0) s.gyr_body = s.gyr_body.cwiseMax(-gyr_range_).cwiseMin(gyr_range_);
+    if (has_ka_ || vib.on) {
+      Vec3<double> f = R.transpose() * (a_n + g_up_) + vib.acc;
+      if (has_ka_) f = c_.acc_matrix * f;
+      s.acc_body = f + ba_ + sa_ * randn3();
+    } else {
+      s.acc_body = R.transpose() * (a_n + g_up_) + ba_ + sa_ * randn3();
     }
-    const Mat3<double> R = q.toRotationMatrix();
+    if (has_soft_) {
+      s.mag_body = c_.mag_soft_iron * (R.transpose() * (m_n_ + d_n)) + bm_ + sm_ * randn3();
+    } else {
+      s.mag_body = R.transpose() * (m_n_ + d_n) + bm_ + sm_ * randn3();
+    }
+  }
+
+  void step(std::size_t i, SimResult& res) {
+    const double t = static_cast<double>(i) * dt_;
+    const double env = motionEnvelope(c_, t);
+    Vec3<double> w_extra = Vec3<double>::Zero();
+    if (const auto turn = c_.turns.empty() ? std::nullopt : turnRate(t)) w_extra += *turn;
+    if (const auto pose = c_.poses > 0 && t >= c_.still_start ? poseRate(t) : std::nullopt) w_extra += *pose;
+    Vec3<double> w = randomRate(env, t);
+    if (!w_extra.isZero()) w += w_extra;
+    if (i > 0) {
+      q_ = (q_ * expQuat<double>(w * dt_)).normalized();
+      // biases: constant + random walk
+      bg_ += c_.gyr_bias_rw * std::sqrt(dt_) * randn3();
+      ba_ += c_.acc_bias_rw * std::sqrt(dt_) * randn3();
+      bm_ += c_.mag_bias_rw * std::sqrt(dt_) * randn3();
+    }
+    Vec3<double> p_n;
+    const Vec3<double> a_n = linearAcc(t, p_n);
+    const VibrationAt vib = vibrationAt(vibs_, t);
+    const Vec3<double> d_n = magDisturbance(c_, t);
+    const Mat3<double> R = q_.toRotationMatrix();
     SimSample s;
     s.t = t;
-    // (The plain model's expressions are kept as they were, so that its output stays bit-identical.)
-    if (has_kg || vib_on) {
-      const Vec3<double> gw = has_kg ? Vec3<double>(kg * w) : w;
-      s.gyr_body = gw + vib_g + bg + sg * randn3();
-    } else {
-      s.gyr_body = w + bg + sg * randn3();
-    }
-    if (gyr_range > 0) s.gyr_body = s.gyr_body.cwiseMax(-gyr_range).cwiseMin(gyr_range);
-    if (has_ka || vib_on) {
-      Vec3<double> f = R.transpose() * (a_n + g_up) + vib_a;
-      if (has_ka) f = c.acc_matrix * f;
-      s.acc_body = f + ba + sa * randn3();
-    } else {
-      s.acc_body = R.transpose() * (a_n + g_up) + ba + sa * randn3();
-    }
-    if (has_soft) {
-      s.mag_body = c.mag_soft_iron * (R.transpose() * (m_n + d_n)) + bm + sm * randn3();
-    } else {
-      s.mag_body = R.transpose() * (m_n + d_n) + bm + sm * randn3();
-    }
+    measure(s, R, w, a_n, d_n, vib);
     SimTruth tr;
     tr.t = t;
-    tr.q_earth_body = q;
+    tr.q_earth_body = q_;
     tr.rate_body = w;
-    tr.bias_gyr = bg;
-    tr.bias_acc = ba;
-    tr.bias_mag = bm;
+    tr.bias_gyr = bg_;
+    tr.bias_acc = ba_;
+    tr.bias_mag = bm_;
     tr.lin_acc_body = R.transpose() * a_n;
-    if (vib_on) tr.lin_acc_body += vib_a;
+    if (vib.on) tr.lin_acc_body += vib.acc;
     tr.mag_dist_body = R.transpose() * d_n;
     tr.pos_earth = p_n;
-    tr.still = env == 0 && a_n.isZero() && w_extra.isZero() && !vib_on;
+    tr.still = env == 0 && a_n.isZero() && w_extra.isZero() && !vib.on;
     res.imu.push_back(s);
     res.truth.push_back(tr);
   }
-  return res;
+
+  struct Comp {
+    double f, phase, amp;
+  };
+
+  const SimConfig& c_;
+  double dt_;
+  std::size_t n_;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> N_{0.0, 1.0};
+  std::uniform_real_distribution<double> U_{0.0, 1.0};
+  Comp comps_[3][4]{};
+  double peak_ = 0, scale_ = 0;
+  Quat<double> q_ = Quat<double>::Identity();
+  Vec3<double> m_n_, g_up_;
+  bool has_kg_ = false, has_ka_ = false, has_soft_ = false;
+  Mat3<double> kg_ = Mat3<double>::Identity();
+  double gyr_range_ = 0;
+  std::vector<TranslationPlan> trans_;
+  std::vector<VibrationPlan> vibs_;
+  std::vector<Quat<double>> pose_q_;
+  int pose_planned_ = -1;
+  Vec3<double> pose_rv_ = Vec3<double>::Zero();
+  Vec3<double> bg_, ba_, bm_;
+  double sg_ = 0, sa_ = 0, sm_ = 0;
+};
+
+}  // namespace
+
+SimResult simulate(const SimConfig& c) {
+  validateConfig(c);
+  return Simulator(c).run();
 }
 
 std::vector<std::string> simScenarioNames() {

@@ -34,6 +34,7 @@ if(TARGET orient_cli)  # runs the binary: only with ORIENT_BUILD_APPS
   add_dependencies(test_calibration_cli orient_cli)
 endif()
 orient_add_test(test_evaluate test_evaluate.cpp)
+orient_add_test(test_filter test_filter.cpp)
 orient_add_test(test_report test_report.cpp)
 target_link_libraries(test_report PRIVATE nlohmann_json::nlohmann_json)
 orient_add_test(test_ekf21_reference test_ekf21_reference.cpp)

@@ -75,6 +75,16 @@ struct ProcessResult {
   [[nodiscard]] std::string output() const { return out + err; }
 };
 
+/// Runs `command` through /bin/sh (it may hold redirections and pipes) with its standard output
+/// written to `out` and its standard error to `err` (both to the one file when they are the same).
+/// Returns the exit status; -1 when it did not exit normally (killed by a signal).
+inline int runShellTo(const std::string& command, const fs::path& out, const fs::path& err) {
+  std::string cmd = "( " + command + " ) >'" + out.string() + "' 2>";
+  cmd += out == err ? std::string("&1") : "'" + err.string() + "'";
+  const int status = std::system(cmd.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
 /// Runs `command` through /bin/sh (it may hold redirections and pipes), with standard output and
 /// standard error captured in files of `scratch` (a directory that exists).
 inline ProcessResult runShell(const std::string& command, const fs::path& scratch) {
@@ -82,10 +92,8 @@ inline ProcessResult runShell(const std::string& command, const fs::path& scratc
   const std::string k = std::to_string(::getpid()) + "_" + std::to_string(count++);
   const fs::path o = scratch / ("stdout_" + k + ".txt");
   const fs::path e = scratch / ("stderr_" + k + ".txt");
-  const std::string cmd = "( " + command + " ) >'" + o.string() + "' 2>'" + e.string() + "'";
-  const int status = std::system(cmd.c_str());
   ProcessResult r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.code = runShellTo(command, o, e);
   r.out = readFile(o);
   r.err = readFile(e);
   std::error_code ec;

@@ -18,6 +18,7 @@
 #include "orient/ekf21.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/rotation.hpp"
+#include "support.hpp"
 
 namespace fs = std::filesystem;
 
@@ -31,47 +32,19 @@ struct Result {
   std::string out, err;
 };
 
-fs::path tmpDir() {
-  static const fs::path d = [] {
-    fs::path p = fs::temp_directory_path() / ("orient_test_cli_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
-  return d;
+/// This program's scratch directory, removed at exit.
+const fs::path& tmpDir() {
+  static const orient::test::TempDir d("orient_test_cli");
+  return d.path();
 }
 
-/// Removes the temporary directory after the last test.
-class CleanTmp : public ::testing::Environment {
- public:
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(tmpDir(), ec);
-  }
-};
-[[maybe_unused]] ::testing::Environment* const kCleanTmp = ::testing::AddGlobalTestEnvironment(new CleanTmp);
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-void writeFile(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
+std::string slurp(const fs::path& p) { return orient::test::readFile(p); }
+using orient::test::writeFile;
 
 /// Run `orient ARGS` through the shell (ARGS may contain redirections / pipes before it via `prefix`).
 Result run(const std::string& args, const std::string& prefix = "") {
-  static int k = 0;
-  const fs::path o = tmpDir() / ("out" + std::to_string(k) + ".txt");
-  const fs::path e = tmpDir() / ("err" + std::to_string(k) + ".txt");
-  ++k;
-  const std::string cmd = prefix + "'" + kCli + "' " + args + " >'" + o.string() + "' 2>'" + e.string() + "'";
-  const int st = std::system(cmd.c_str());
-  Result r;
-  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.out = slurp(o);
-  r.err = slurp(e);
-  return r;
+  orient::test::ProcessResult r = orient::test::runShell(prefix + "'" + kCli + "' " + args, tmpDir());
+  return {r.code, std::move(r.out), std::move(r.err)};
 }
 
 std::vector<std::string> lines(const std::string& s) {

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "orient/io.hpp"
+#include "support.hpp"
 
 namespace fs = std::filesystem;
 
@@ -38,51 +39,24 @@ struct Result {
   std::string out, err;
 };
 
-fs::path tmpDir() {
-  static const fs::path d = [] {
-    fs::path p = fs::temp_directory_path() / ("orient_test_cli_run_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
-  return d;
+/// This program's scratch directory, removed at exit.
+const fs::path& tmpDir() {
+  static const orient::test::TempDir d("orient_test_cli_run");
+  return d.path();
 }
 
-class CleanTmp : public ::testing::Environment {
- public:
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(tmpDir(), ec);
-  }
-};
-[[maybe_unused]] ::testing::Environment* const kCleanTmp = ::testing::AddGlobalTestEnvironment(new CleanTmp);
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-void writeFile(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
+std::string slurp(const fs::path& p) { return orient::test::readFile(p); }
+using orient::test::writeFile;
 
 std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
 
 /// Run `orient ARGS` through bash (for <(...)).
 Result run(const std::string& args) {
-  static int k = 0;
-  const fs::path o = tmpDir() / ("out" + std::to_string(k) + ".txt");
-  const fs::path e = tmpDir() / ("err" + std::to_string(k) + ".txt");
-  ++k;
-  const std::string inner = "'" + kCli + "' " + args + " >'" + o.string() + "' 2>'" + e.string() + "'";
+  const std::string inner = "'" + kCli + "' " + args;
   std::string esc;
   for (char c : inner) esc += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  const std::string cmd = "bash -c '" + esc + "'";
-  const int st = std::system(cmd.c_str());
-  Result r;
-  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.out = slurp(o);
-  r.err = slurp(e);
-  return r;
+  orient::test::ProcessResult r = orient::test::runShell("bash -c '" + esc + "'", tmpDir());
+  return {r.code, std::move(r.out), std::move(r.err)};
 }
 
 std::vector<std::string> lines(const std::string& s) {

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "orient/io.hpp"
+#include "support.hpp"
 
 namespace fs = std::filesystem;
 using namespace orient;
@@ -44,10 +45,10 @@ DataError dataErrorOf(const std::string& text, CsvReadOptions opts = {}) {
   return DataError("none", "none");
 }
 
-fs::path tempDir() {
-  fs::path d = fs::temp_directory_path() / ("orient_test_io_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
+/// This program's scratch directory, removed at exit.
+const fs::path& tempDir() {
+  static const orient::test::TempDir d("orient_test_io");
+  return d.path();
 }
 
 bool h5pyAvailable() {

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -16,6 +17,7 @@
 
 #include "orient/report.hpp"
 #include "orient/simulate.hpp"
+#include "support.hpp"
 
 namespace {
 
@@ -284,12 +286,10 @@ namespace fs = std::filesystem;
 
 const fs::path kCli = fs::path(ORIENT_BINARY_DIR) / "bin" / "orient";
 
+/// A new scratch directory for one test, removed at exit.
 fs::path tempDir(const std::string& name) {
-  const fs::path d =
-      fs::temp_directory_path() / ("orient_test_report_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
+  static std::deque<orient::test::TempDir> dirs;
+  return dirs.emplace_back("orient_test_report_" + name).path();
 }
 
 /// Simulated recording as CSV (t,gx,gy,gz,ax,ay,az,mx,my,mz); with `ref`, its true orientation as an
@@ -321,29 +321,25 @@ fs::path writeSimCsv(const fs::path& dir, const std::string& scenario, double du
   return p;
 }
 
-int runCli(const std::string& args, const fs::path& log) {
+/// The shell command running the CLI with `args`.
+std::string cliCommand(const std::string& args) {
   // Built by append: GCC 12 reports a false -Wrestrict on "literal" + std::string here.
   std::string cmd = "\"";
-  cmd.append(kCli.string()).append("\" ").append(args).append(" > \"").append(log.string()).append("\" 2>&1");
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  cmd.append(kCli.string()).append("\" ").append(args);
+  return cmd;
+}
+
+/// Runs the CLI with standard output and standard error in `log`; returns its exit status.
+int runCli(const std::string& args, const fs::path& log) {
+  return orient::test::runShellTo(cliCommand(args), log, log);
 }
 
 /// As runCli, with standard output and standard error in separate files.
 int runCli2(const std::string& args, const fs::path& out, const fs::path& err) {
-  std::string cmd = "\"";
-  cmd.append(kCli.string()).append("\" ").append(args).append(" > \"").append(out.string());
-  cmd.append("\" 2> \"").append(err.string()).append("\"");
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  return orient::test::runShellTo(cliCommand(args), out, err);
 }
 
-std::string readFile(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+using orient::test::readFile;
 
 #define REQUIRE_CLI()                                                       \
   do {                                                                      \

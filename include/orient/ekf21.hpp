@@ -420,7 +420,11 @@ class ORIENT_API Ekf21 {
   T measurementUpdate(const Vec3T& innovation, const detail::GainTerm<T>* terms, int n_terms, int bias_block,
                       T r_var, bool* inflated, std::uint32_t* flags);
   void applyCorrection(const Eigen::Matrix<T, 14, 1>& dx);
-  void accumulateInit(const SampleIn& in);
+  void accumulateInit(const SampleIn& in);  ///< the still-window search before the first estimate
+  void trackMagRef(const SampleIn& in);     ///< running |m_n| and δ until a still window fixes them
+  [[nodiscard]] bool initWindowStill(const SampleIn& in) const;
+  void addToInitWindow(const SampleIn& in);
+  void initialiseFromWindow();
   void computeOutputs(const SampleIn& in);
   /// One sample through the stages below, in this order.
   std::uint32_t step(const Vec3T& gyr, const Vec3T* acc, const Vec3T* mag, T dt);

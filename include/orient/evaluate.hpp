@@ -1,5 +1,5 @@
-// orient — evaluation of orientation filters against a reference: run a chosen filter (Ekf21,
-// Madgwick, Mahony) on a BROAD trial, score it with the BROAD metrics (metrics.hpp), evaluate a
+// orient — evaluation of orientation filters against a reference: run a chosen filter (filter.hpp)
+// on a BROAD trial, score it with the BROAD metrics (metrics.hpp), evaluate a
 // whole BROAD-layout folder per trial and per group of its trials.json, and compare an orientation
 // CSV against a reference (a BROAD file or another orientation CSV).
 //
@@ -17,36 +17,12 @@
 #include <string_view>
 #include <vector>
 
-#include "orient/ekf21.hpp"
 #include "orient/export.hpp"
+#include "orient/filter.hpp"
 #include "orient/io.hpp"
-#include "orient/madgwick.hpp"
-#include "orient/mahony.hpp"
 #include "orient/metrics.hpp"
-#include "orient/paper21.hpp"
 
 namespace orient {
-
-/// Which filter to run.
-enum class FilterKind { Ekf21, Madgwick, Mahony };
-
-/// Parse "ekf21" | "madgwick" | "mahony" (case-sensitive). Throws UsageError listing the names.
-[[nodiscard]] ORIENT_API FilterKind parseFilterKind(std::string_view name);
-/// The name parseFilterKind() accepts for `kind`.
-[[nodiscard]] ORIENT_API std::string_view filterName(FilterKind kind) noexcept;
-
-/// A filter and its parameters. Only the parameter set of `kind` is used.
-struct ORIENT_API FilterConfig {
-  FilterKind kind = FilterKind::Ekf21;  ///< filter to run
-  Ekf21Params ekf;                      ///< Ekf21 parameters (frame is forced to ENU for scoring)
-  Paper21Params paper21;                ///< the p21_* parameters, used when ekf.model is Paper21
-  MadgwickParams madgwick;              ///< Madgwick parameters
-  MahonyParams mahony;                  ///< Mahony parameters
-  bool use_mag = true;                  ///< false: 6D (gyroscope + accelerometer only)
-  /// Ekf21 (compact model) only: smooth the whole trial offline (Ekf21Smoother, forward then
-  /// Rauch–Tung–Striebel backward) instead of the causal filter's estimates.
-  bool smooth = false;
-};
 
 /// Run the filter over the trial's IMU samples (dt = 1 / sampling_rate).
 /// @return one estimate q_enu_body per sample (N quaternions).

@@ -145,6 +145,16 @@ class ORIENT_API Paper21 {
                       bool* inflated);
   void applyCorrection(const Vec21& dx);
   std::uint32_t step(const Vec3T& gyr, const Vec3T& acc, const Vec3T* mag, T dt);
+  // the stages of step():
+  void restartAfterGap();  ///< reset after dt > max_dt, keeping the second-step counts
+  std::uint32_t firstSample(const Vec3T& gyr, const Vec3T& acc, const Vec3T& m, bool acc_ok, bool mag_usable,
+                            std::uint32_t flags);
+  /// Sample period (gap flag), gyroscope saturation and the rest detector's low-pass; returns flags.
+  std::uint32_t trackSample(const Vec3T& gyr, const Vec3T& acc, T dt, bool* saturated);
+  void correctGyr(const Vec3T& gyr, T dt, bool saturated);
+  std::uint32_t correctAcc(const Vec3T& acc, T dt);  ///< returns the second-step flags
+  std::uint32_t correctMag(const Vec3T& m, T dt);    ///< returns the second-step flags
+  [[nodiscard]] bool diverged() const;               ///< state or covariance diagonal not finite
   std::uint32_t finish(std::uint32_t flags);
 
   Ekf21Params p_;

@@ -26,6 +26,7 @@
 #include "orient/analysis.hpp"
 #include "orient/ekf21.hpp"
 #include "orient/ekf21_smoother.hpp"
+#include "orient/filter.hpp"
 #include "orient/io.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"
@@ -453,26 +454,83 @@ py::dict paper21Batch(PyPaper21& self, py::handle gyr, py::handle acc, py::handl
                   "flags"_a = flags);
 }
 
+/// The members Ekf21 and Paper21 share (same names, same meaning): Py is PyEkf21 or PyPaper21.
+template <typename Py>
+void bindEkfCommon(py::class_<Py>& c) {
+  c.def(
+      "set_initial_orientation",
+      [](Py& self, py::handle q, double sigma) {
+        self.f.setInitialOrientation(quatArg(q, "q").normalized(), sigma);
+      },
+      "q"_a, "sigma"_a = 0.2,
+      "Start from q [w x y z] (sensor-to-earth in params['frame']) with std sigma [rad]; call before the "
+      "first update or after reset().");
+  c.def(
+      "reset", [](Py& self) { self.f.reset(); }, "Forget the state (parameters kept).");
+  c.def_readwrite("rate_hz", &Py::rate, "Sampling rate [Hz] used when no time stamps are given.");
+  c.def_property_readonly(
+      "quaternion", [](Py& self) { return quatToNumpy(self.f.quaternion()); },
+      "Orientation q_earth_body [w x y z], w >= 0, in params['frame'].");
+  c.def_property_readonly(
+      "euler_deg", [](Py& self) { return toNumpy(self.f.eulerRad().unaryExpr(&orient::rad2deg<double>)); },
+      "Roll, pitch, yaw [deg].");
+  c.def_property_readonly(
+      "rate", [](Py& self) { return toNumpy(self.f.rate()); },
+      "ω: unbiased angular rate [rad/s], sensor frame.");
+  c.def_property_readonly(
+      "lin_acc", [](Py& self) { return toNumpy(self.f.linAcc()); },
+      "a: linear acceleration [m/s²], sensor frame, gravity removed.");
+  c.def_property_readonly(
+      "gyr_bias", [](Py& self) { return toNumpy(self.f.gyrBias()); },
+      "x_g: gyroscope bias [rad/s], sensor frame.");
+  c.def_property_readonly(
+      "acc_bias", [](Py& self) { return toNumpy(self.f.accBias()); }, "x_a: accelerometer bias [m/s²].");
+  c.def_property_readonly(
+      "state21", [](Py& self) { return matToNumpy(self.f.state21()).attr("reshape")(21); },
+      "The paper's 21-state x = [η, ω, x_g, a, x_a, m, x_m] (eq. 10).");
+  c.def_property_readonly(
+      "covariance21", [](Py& self) { return matToNumpy(self.f.covariance21()); },
+      "21×21 covariance of state21's error.");
+  c.def_property_readonly(
+      "flags", [](Py& self) { return self.f.flags(); }, "Flags of the last sample (FLAG_* bit mask).");
+  c.def_property_readonly(
+      "initialised", [](Py& self) { return self.f.initialised(); }, "Whether a first estimate exists.");
+}
+
 template <typename Filter>
 struct BaselineTraits;
 template <>
 struct BaselineTraits<orient::Madgwick<double>> {
   using Params = orient::MadgwickParams;
   static constexpr bool kHasBias = false;
-  static Vec3d bias(const orient::Madgwick<double>&) { return Vec3d::Zero(); }
+  static orient::FilterConfig config(const Params& p) {
+    orient::FilterConfig c;
+    c.kind = orient::FilterKind::Madgwick;
+    c.madgwick = p;
+    return c;
+  }
+  static orient::Madgwick<double>& filter(orient::AnyFilter& f) { return *f.madgwick(); }
 };
 template <>
 struct BaselineTraits<orient::Mahony<double>> {
   using Params = orient::MahonyParams;
   static constexpr bool kHasBias = true;
-  static Vec3d bias(const orient::Mahony<double>& f) { return f.gyrBias(); }
+  static orient::FilterConfig config(const Params& p) {
+    orient::FilterConfig c;
+    c.kind = orient::FilterKind::Mahony;
+    c.mahony = p;
+    return c;
+  }
+  static orient::Mahony<double>& filter(orient::AnyFilter& f) { return *f.mahony(); }
 };
 
+/// A baseline filter (Madgwick or Mahony) in an AnyFilter (ENU).
 template <typename Filter>
 struct Baseline {
   using Tr = BaselineTraits<Filter>;
-  Baseline(const typename Tr::Params& p, double r) : f(p), rate(r) {}
-  Filter f;
+  Baseline(const typename Tr::Params& p, double r) : any(Tr::config(p)), rate(r) {}
+  Filter& f() { return Tr::filter(any); }
+  orient::AnyFilter any;
   double rate;
   std::mutex mu;
 };
@@ -484,38 +542,32 @@ py::dict baselineBatch(Baseline<Filter>& self, py::handle gyr, py::handle acc, p
   const py::ssize_t n = b.n;
   auto quat = newRows(n, 4), euler = newRows(n, 3);
   py::array_t<double> bias = Tr::kHasBias ? newRows(n, 3) : newRows(0, 3);
-  const double* g = b.gyr.data();
-  const double* a = b.acc.data();
-  const double* m = b.mag ? b.mag->data() : nullptr;
-  const double* ts = b.t ? b.t->data() : nullptr;
+  // with time stamps dt_0 = 0, then t_i - t_{i-1}; without, 1 / rate for every sample
+  const orient::FilterRows rows{b.gyr.data(),
+                                b.acc.data(),
+                                b.mag ? b.mag->data() : nullptr,
+                                b.t ? b.t->data() : nullptr,
+                                static_cast<std::size_t>(n),
+                                b.t ? 0.0 : 1.0 / self.rate};
   double* q_out = quat.mutable_data();
   double* e_out = euler.mutable_data();
   double* b_out = Tr::kHasBias ? bias.mutable_data() : nullptr;
-  const double dt_const = 1.0 / self.rate;
   {
     py::gil_scoped_release release;
     std::lock_guard<std::mutex> lock(self.mu);
-    for (py::ssize_t i = 0; i < n; ++i) {
-      const Vec3d gi(g[3 * i], g[3 * i + 1], g[3 * i + 2]);
-      const Vec3d ai(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
-      const double dt = ts == nullptr ? dt_const : (i == 0 ? 0.0 : ts[i] - ts[i - 1]);
-      if (m != nullptr) {
-        self.f.update(gi, ai, Vec3d(m[3 * i], m[3 * i + 1], m[3 * i + 2]), dt);
-      } else {
-        self.f.update(gi, ai, dt);
-      }
-      const Quatd q = orient::canonical(self.f.quaternion());
+    self.any.updateRows(rows, [&](std::size_t i) {
+      const Quatd q = orient::canonical(self.any.quaternion());
       q_out[4 * i] = q.w();
       q_out[4 * i + 1] = q.x();
       q_out[4 * i + 2] = q.y();
       q_out[4 * i + 3] = q.z();
       const Vec3d e = orient::quatToEuler(q);
-      for (int k = 0; k < 3; ++k) e_out[3 * i + k] = orient::rad2deg(e(k));
-      if (b_out != nullptr) {
-        const Vec3d bb = Tr::bias(self.f);
-        for (int k = 0; k < 3; ++k) b_out[3 * i + k] = bb(k);
+      for (std::size_t k = 0; k < 3; ++k) e_out[3 * i + k] = orient::rad2deg(e(static_cast<Eigen::Index>(k)));
+      if constexpr (Tr::kHasBias) {
+        const Vec3d bb = self.f().gyrBias();
+        for (std::size_t k = 0; k < 3; ++k) b_out[3 * i + k] = bb(static_cast<Eigen::Index>(k));
       }
-    }
+    });
   }
   py::dict d("quat"_a = quat, "euler_deg"_a = euler);
   if (Tr::kHasBias) d["bias_gyr"] = bias;
@@ -554,9 +606,9 @@ void bindBaseline(py::module_& m, const char* name, const char* doc) {
         const double h = sampleDt(self.rate, dt);
         std::lock_guard<std::mutex> lock(self.mu);
         if (mag.is_none()) {
-          self.f.update(g, a, h);
+          self.any.update(g, a, h);
         } else {
-          self.f.update(g, a, vec3(mag, "mag"), h);
+          self.any.update(g, a, vec3(mag, "mag"), h);
         }
       },
       "gyr"_a, "acc"_a, "mag"_a = py::none(), "dt"_a = py::none(),
@@ -565,33 +617,33 @@ void bindBaseline(py::module_& m, const char* name, const char* doc) {
   c.def("update_batch", &baselineBatch<Filter>, "gyr"_a, "acc"_a, "mag"_a = py::none(), "t"_a = py::none(),
         kBatchDoc);
   c.def_property_readonly(
-      "quaternion", [](B& self) { return quatToNumpy(orient::canonical(self.f.quaternion())); },
+      "quaternion", [](B& self) { return quatToNumpy(orient::canonical(self.f().quaternion())); },
       "Orientation q_earth_body [w x y z] (sensor-to-ENU, w >= 0).");
   c.def_property_readonly(
-      "euler", [](B& self) { return toNumpy(orient::quatToEuler(self.f.quaternion())); },
+      "euler", [](B& self) { return toNumpy(orient::quatToEuler(self.f().quaternion())); },
       "Roll, pitch, yaw [rad] (intrinsic ZYX) of the sensor-to-ENU orientation.");
   c.def_property_readonly(
       "euler_deg",
       [](B& self) {
-        return toNumpy(
-            orient::quatToEuler(orient::canonical(self.f.quaternion())).unaryExpr(&orient::rad2deg<double>));
+        return toNumpy(orient::quatToEuler(orient::canonical(self.f().quaternion()))
+                           .unaryExpr(&orient::rad2deg<double>));
       },
       "Roll, pitch, yaw [deg].");
   c.def(
-      "set_quaternion", [](B& self, py::handle q) { self.f.setQuaternion(quatArg(q, "q").normalized()); },
+      "set_quaternion", [](B& self, py::handle q) { self.f().setQuaternion(quatArg(q, "q").normalized()); },
       "q"_a, "Overwrite the orientation (sensor-to-ENU [w x y z]); the next sample does not re-initialise.");
   c.def(
-      "reset", [](B& self) { self.f.reset(); }, "Back to identity and not initialised (parameters kept).");
+      "reset", [](B& self) { self.f().reset(); }, "Back to identity and not initialised (parameters kept).");
   c.def_readwrite("rate_hz", &B::rate,
                   "Sampling rate [Hz] used when no time stamps are given (dt = 1/rate_hz).");
   c.def_property_readonly(
-      "params", [](B& self) { return paramsDict(self.f.params()); }, "Current parameters as a dict.");
+      "params", [](B& self) { return paramsDict(self.f().params()); }, "Current parameters as a dict.");
   c.def(
       "set_params",
       [cls](B& self, const py::kwargs& kw) {
-        P p = self.f.params();
+        P p = self.f().params();
         applyKwargs(p, cls, kw);
-        self.f.setParams(p);
+        self.f().setParams(p);
       },
       "Change parameters (keyword arguments); the state is kept.");
   c.def_static("param_info", &paramInfoList<P>,
@@ -1173,15 +1225,6 @@ model) is the default filter and scores better on BROAD.
   p21.def("update_batch", &paper21Batch, "gyr"_a, "acc"_a, "mag"_a = py::none(), "t"_a = py::none(),
           "As Ekf21.update_batch (without masks or smoothing): (N,3) inputs, optional time stamps t; returns "
           "quat, euler_deg, rate, lin_acc, field, bias_gyr, bias_acc, bias_mag (N,·) and flags (N,).");
-  p21.def(
-      "set_initial_orientation",
-      [](PyPaper21& self, py::handle q, double sigma) {
-        self.f.setInitialOrientation(quatArg(q, "q").normalized(), sigma);
-      },
-      "q"_a, "sigma"_a = 0.2,
-      "Start from q [w x y z] (sensor-to-earth) with std sigma [rad]; call before the first update.");
-  p21.def("reset", [](PyPaper21& self) { self.f.reset(); });
-  p21.def_readwrite("rate_hz", &PyPaper21::rate, "Sampling rate [Hz] used when no time stamps are given.");
   p21.def_property_readonly(
       "params",
       [](PyPaper21& self) {
@@ -1190,38 +1233,13 @@ model) is the default filter and scores better on BROAD.
         return d;
       },
       "Current parameters (the shared Ekf21Params and the p21_* ones) as a dict.");
+  bindEkfCommon(p21);
   p21.def_static("param_info", &paramInfoList<orient::Paper21Params>,
                  "Name, unit, description, default and range of every p21_* parameter.");
   p21.def_property_readonly(
-      "quaternion", [](PyPaper21& self) { return quatToNumpy(self.f.quaternion()); },
-      "Orientation q_earth_body [w x y z], w >= 0, in params['frame'].");
-  p21.def_property_readonly(
-      "euler_deg",
-      [](PyPaper21& self) { return toNumpy(self.f.eulerRad().unaryExpr(&orient::rad2deg<double>)); },
-      "Roll, pitch, yaw [deg].");
-  p21.def_property_readonly(
-      "rate", [](PyPaper21& self) { return toNumpy(self.f.rate()); },
-      "ω, the rate state [rad/s], sensor frame.");
-  p21.def_property_readonly(
-      "lin_acc", [](PyPaper21& self) { return toNumpy(self.f.linAcc()); },
-      "a [m/s²], sensor frame, gravity removed.");
-  p21.def_property_readonly(
       "field", [](PyPaper21& self) { return toNumpy(self.f.field()); }, "m [µT], sensor frame.");
   p21.def_property_readonly(
-      "gyr_bias", [](PyPaper21& self) { return toNumpy(self.f.gyrBias()); }, "x_g [rad/s].");
-  p21.def_property_readonly(
-      "acc_bias", [](PyPaper21& self) { return toNumpy(self.f.accBias()); }, "x_a [m/s²].");
-  p21.def_property_readonly(
       "mag_bias", [](PyPaper21& self) { return toNumpy(self.f.magBias()); }, "x_m [µT].");
-  p21.def_property_readonly(
-      "state21", [](PyPaper21& self) { return matToNumpy(self.f.state21()).attr("reshape")(21); },
-      "[η = 0, ω, x_g, a (ENU), x_a, m (ENU), x_m] (eq. 10).");
-  p21.def_property_readonly(
-      "covariance21", [](PyPaper21& self) { return matToNumpy(self.f.covariance21()); },
-      "21×21 covariance of state21's error.");
-  p21.def_property_readonly(
-      "flags", [](PyPaper21& self) { return self.f.flags(); }, "Flags of the last sample.");
-  p21.def_property_readonly("initialised", [](PyPaper21& self) { return self.f.initialised(); });
 
   py::class_<orient::Ekf21State<double>>(m, "Ekf21State",
                                          "Opaque snapshot of an Ekf21's state (get_state() / set_state()).")
@@ -1294,23 +1312,12 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
        "samples without magnetometer, as in `orient run`), 'flags': (N,) uint32}.")
           .c_str());
   ekf.def(
-      "set_initial_orientation",
-      [](PyEkf21& self, py::handle q, double sigma) {
-        self.f.setInitialOrientation(quatArg(q, "q").normalized(), sigma);
-      },
-      "q"_a, "sigma"_a = 0.2,
-      "Start from q [w x y z] (sensor-to-earth in params['frame']) with std sigma [rad]; call before the "
-      "first "
-      "update or after reset().");
-  ekf.def(
-      "reset", [](PyEkf21& self) { self.f.reset(); }, "Forget the state (parameters kept).");
-  ekf.def(
       "get_state", [](PyEkf21& self) { return self.f.getState(); },
       "Copy of the full state (an Ekf21State).");
   ekf.def(
       "set_state", [](PyEkf21& self, const orient::Ekf21State<double>& s) { self.f.setState(s); }, "state"_a,
       "Restore a state from get_state(); filtering then continues exactly as from that point.");
-  ekf.def_readwrite("rate_hz", &PyEkf21::rate, "Sampling rate [Hz] used when no time stamps are given.");
+  bindEkfCommon(ekf);
   ekf.def_property_readonly(
       "params", [](PyEkf21& self) { return paramsDict(self.f.params()); }, "Current parameters as a dict.");
   ekf.def(
@@ -1324,32 +1331,14 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
   ekf.def_static("param_info", &paramInfoList<orient::Ekf21Params>,
                  "Name, unit, description, default and range of every parameter.");
   ekf.def_property_readonly(
-      "quaternion", [](PyEkf21& self) { return quatToNumpy(self.f.quaternion()); },
-      "Orientation q_earth_body [w x y z], w >= 0, in params['frame'].");
-  ekf.def_property_readonly(
       "euler", [](PyEkf21& self) { return toNumpy(self.f.eulerRad()); },
       "Roll, pitch, yaw [rad] (intrinsic ZYX).");
-  ekf.def_property_readonly(
-      "euler_deg",
-      [](PyEkf21& self) { return toNumpy(self.f.eulerRad().unaryExpr(&orient::rad2deg<double>)); },
-      "Roll, pitch, yaw [deg].");
   ekf.def_property_readonly(
       "rotation_matrix", [](PyEkf21& self) { return matToNumpy(self.f.rotationMatrix()); },
       "R (3×3) with v_earth = R v_body.");
   ekf.def_property_readonly(
-      "rate", [](PyEkf21& self) { return toNumpy(self.f.rate()); },
-      "ω: unbiased angular rate [rad/s], sensor frame.");
-  ekf.def_property_readonly(
-      "lin_acc", [](PyEkf21& self) { return toNumpy(self.f.linAcc()); },
-      "a: linear acceleration [m/s²], sensor frame, gravity removed.");
-  ekf.def_property_readonly(
       "field", [](PyEkf21& self) { return toNumpy(magOrNan(self, self.f.field())); },
       "m: compensated magnetic field [µT], sensor frame (NaN after a sample without magnetometer).");
-  ekf.def_property_readonly(
-      "gyr_bias", [](PyEkf21& self) { return toNumpy(self.f.gyrBias()); },
-      "x_g: gyroscope bias [rad/s], sensor frame.");
-  ekf.def_property_readonly(
-      "acc_bias", [](PyEkf21& self) { return toNumpy(self.f.accBias()); }, "x_a: accelerometer bias [m/s²].");
   ekf.def_property_readonly(
       "mag_bias", [](PyEkf21& self) { return toNumpy(magOrNan(self, self.f.magBias())); },
       "x_m: magnetometer bias [µT] (NaN after a sample without magnetometer).");
@@ -1369,19 +1358,9 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
       "orientation_covariance", [](PyEkf21& self) { return matToNumpy(self.f.orientationCovariance()); },
       "3×3 covariance of η [rad², earth frame: x, y tilt, z heading], from reported_covariance.");
   ekf.def_property_readonly(
-      "state21", [](PyEkf21& self) { return matToNumpy(self.f.state21()).attr("reshape")(21); },
-      "The paper's 21-state x = [η, ω, x_g, a, x_a, m, x_m] (eq. 10).");
-  ekf.def_property_readonly(
-      "covariance21", [](PyEkf21& self) { return matToNumpy(self.f.covariance21()); },
-      "21×21 covariance of state21 (from reported_covariance).");
-  ekf.def_property_readonly(
-      "flags", [](PyEkf21& self) { return self.f.flags(); }, "Flags of the last sample (FLAG_* bit mask).");
-  ekf.def_property_readonly(
       "nis_acc", [](PyEkf21& self) { return self.f.nisAcc(); }, "NIS of the last accelerometer update.");
   ekf.def_property_readonly(
       "nis_mag", [](PyEkf21& self) { return self.f.nisMag(); }, "NIS of the last magnetometer update.");
-  ekf.def_property_readonly(
-      "initialised", [](PyEkf21& self) { return self.f.initialised(); }, "Whether a first estimate exists.");
   ekf.def_property_readonly(
       "diagnostics",
       [](PyEkf21& self) {
