@@ -614,7 +614,20 @@ struct SmoothedRows {
 };
 
 /// The filtering loop of one run: reads every row, filters it and hands the rows on.
-struct RunLoop {
+class RunLoop {
+ public:
+  RunLoop(const RunOptions& o, const std::optional<Calibration>& cal, SampleSource& src, Estimator& est,
+          RowPipe& pipe, Progress& progress, RowStats& st)
+      : o(o),
+        cal(cal),
+        src(src),
+        est(est),
+        pipe(pipe),
+        progress(progress),
+        st(st),
+        fail_on_bad(o.on_bad_sample == "fail"),
+        merged(src.merged()) {}
+
   const RunOptions& o;
   const std::optional<Calibration>& cal;
   SampleSource& src;
@@ -624,8 +637,8 @@ struct RunLoop {
   RowStats& st;
   SmoothedRows smoothed;
   std::array<double, kNumEstimateColumns> row{};
-  const bool fail_on_bad = o.on_bad_sample == "fail";
-  const bool merged = src.merged();  // separate sensor files: a row per gyroscope sample
+  const bool fail_on_bad;
+  const bool merged;  // separate sensor files: a row per gyroscope sample
 
   void run() {
     ImuSample s;
@@ -822,7 +835,7 @@ FileResult runOne(const RunOptions& o, const FilterConfig& fc, const Selection& 
   Estimator est(fc, o.smooth);
   Progress progress(!multi && !o.no_progress && !live);
   RowStats st(o.in.rate_hz > 0 ? 1.0 / o.in.rate_hz : 0.0);
-  RunLoop loop{o, cal, *src, est, pipe, progress, st};
+  RunLoop loop(o, cal, *src, est, pipe, progress, st);
   loop.run();
   if (o.smooth) loop.smoothed.write(*est.smoother(), fc.ekf21, pipe);
   pipe.finish();

@@ -79,8 +79,14 @@ struct ProcessResult {
 /// written to `out` and its standard error to `err` (both to the one file when they are the same).
 /// Returns the exit status; -1 when it did not exit normally (killed by a signal).
 inline int runShellTo(const std::string& command, const fs::path& out, const fs::path& err) {
-  std::string cmd = "( " + command + " ) >'" + out.string() + "' 2>";
-  cmd += out == err ? std::string("&1") : "'" + err.string() + "'";
+  // Built by append: GCC 12 reports a false -Wrestrict on "literal" + std::string.
+  std::string cmd = "( ";
+  cmd.append(command).append(" ) >'").append(out.string()).append("' 2>");
+  if (out == err) {
+    cmd.append("&1");
+  } else {
+    cmd.append("'").append(err.string()).append("'");
+  }
   const int status = std::system(cmd.c_str());
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
@@ -104,7 +110,9 @@ inline ProcessResult runShell(const std::string& command, const fs::path& scratc
 
 /// Runs the program `exe` with `args` (shell words, quoted by the caller where needed).
 inline ProcessResult runProgram(const fs::path& exe, const std::string& args, const fs::path& scratch) {
-  return runShell("'" + exe.string() + "' " + args, scratch);
+  std::string command = "'";
+  command.append(exe.string()).append("' ").append(args);
+  return runShell(command, scratch);
 }
 
 }  // namespace orient::test

@@ -18,6 +18,7 @@
 
 #include "orient/ekf21.hpp"
 #include "orient/ekf21_smoother.hpp"
+#include "orient/errors.hpp"
 #include "orient/export.hpp"
 #include "orient/madgwick.hpp"
 #include "orient/mahony.hpp"

@@ -650,7 +650,7 @@ void bindBaseline(py::module_& m, const char* name, const char* doc) {
                "Name, unit, description, default and range of every parameter.");
   if constexpr (BaselineTraits<Filter>::kHasBias) {
     c.def_property_readonly(
-        "gyr_bias", [](B& self) { return toNumpy(BaselineTraits<Filter>::bias(self.f)); },
+        "gyr_bias", [](B& self) { return toNumpy(self.f().gyrBias()); },
         "Estimated gyroscope bias [rad/s], sensor frame (zero when ki == 0).");
   }
 }
