@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -460,7 +461,8 @@ TEST(CliRunMany, ABadInputFailsAloneAndNameClashesAreRefused) {
   EXPECT_EQ(r.rc, 3) << r.err;
   EXPECT_TRUE(fs::exists(out / "sim9.est.csv"));
   EXPECT_FALSE(fs::exists(out / "not_number.est.csv"));
-  expectContains(r.err, "not_number.csv  error (exit 3)");
+  // (the input column is as wide as the longest input name)
+  EXPECT_TRUE(std::regex_search(r.err, std::regex("not_number\\.csv +error \\(exit 3\\)"))) << r.err;
   expectContains(r.err, "1 of 2 inputs failed");
   const fs::path other = tmpDir() / "other";
   fs::create_directories(other);
