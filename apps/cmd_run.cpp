@@ -574,8 +574,8 @@ struct RowStats {
 };
 
 /// --on-bad-sample fail: throw at the row that breaks it.
-void checkSample(const RunOptions& o, bool fail_on_bad, const SampleSource& src, const ImuSample& s,
-                 const RowStats& st, bool time_ok, const char* bad_sensor) {
+void checkSample(bool fail_on_bad, const SampleSource& src, const ImuSample& s, const RowStats& st,
+                 bool time_ok, const char* bad_sensor) {
   if (fail_on_bad && (!time_ok || bad_sensor != nullptr)) {
     std::string why;
     if (!std::isfinite(s.t)) {
@@ -651,7 +651,7 @@ class RunLoop {
   void step(ImuSample& s) {
     const bool time_ok = st.timeOk(s.t);
     const char* bad_sensor = nonFiniteSensor(s);
-    checkSample(o, fail_on_bad, src, s, st, time_ok, bad_sensor);
+    checkSample(fail_on_bad, src, s, st, time_ok, bad_sensor);
     const std::uint32_t flags = time_ok ? filter(s, bad_sensor != nullptr) : skip(s);
     // A row without a gyroscope reading (its accelerometer / magnetometer readings wait for the next
     // gyroscope sample) is not counted as rejected; merged sensor files write no row for it.
