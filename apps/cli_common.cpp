@@ -254,17 +254,22 @@ std::string estimateColumnsHelp() {
          "bias_gyr). See docs/cli.md.\n";
 }
 
-namespace {
-
-orient::FilterConfig libraryConfig(const FilterConfig& cfg, bool smooth,
-                                   const Ekf21SmootherOptions& smooth_options) {
-  if (smooth) checkSmoothable(cfg);
+orient::FilterConfig toLibraryConfig(const FilterConfig& cfg) {
   orient::FilterConfig c;
   c.kind = cfg.kind;
   c.ekf = cfg.ekf21;
   c.paper21 = cfg.paper21;
   c.madgwick = cfg.madgwick;
   c.mahony = cfg.mahony;
+  return c;
+}
+
+namespace {
+
+orient::FilterConfig libraryConfig(const FilterConfig& cfg, bool smooth,
+                                   const Ekf21SmootherOptions& smooth_options) {
+  if (smooth) checkSmoothable(cfg);
+  orient::FilterConfig c = toLibraryConfig(cfg);
   c.smooth = smooth;
   c.smooth_options = smooth_options;
   return c;

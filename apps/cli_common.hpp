@@ -97,6 +97,8 @@ struct FilterConfig {
 /// Apply --preset, then --params (file), then every --set in order, then --frame. Throws UsageError /
 /// IoError.
 FilterConfig resolveFilter(const FilterOptions& o);
+/// The library's configuration of the same filter (orient/filter.hpp; use_mag and smooth as default).
+orient::FilterConfig toLibraryConfig(const FilterConfig& cfg);
 /// --smooth: the compact ekf21 only (UsageError otherwise).
 void checkSmoothable(const FilterConfig& c);
 FilterKind parseFilterKind(std::string_view s);

@@ -71,12 +71,7 @@ void writeTextFile(const std::string& path, const std::string& text) {
 }
 
 orient::FilterConfig toLibConfig(const FilterConfig& c, bool no_mag) {
-  orient::FilterConfig r;
-  r.kind = c.kind;
-  r.ekf = c.ekf21;
-  r.paper21 = c.paper21;
-  r.madgwick = c.madgwick;
-  r.mahony = c.mahony;
+  orient::FilterConfig r = toLibraryConfig(c);
   r.use_mag = !no_mag;
   return r;
 }

@@ -485,8 +485,10 @@ static std::string paramMsg(const std::string& key, std::string_view what) {
   return msg;
 }
 
-template <typename P>
-void applyParamsJsonText(P& p, std::string_view json_text, std::string_view display_name) {
+namespace {
+
+/// The parameter file's text as a JSON object; UsageError prefixed with `display_name` otherwise.
+nlohmann::json parseParamsObject(std::string_view json_text, std::string_view display_name) {
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(json_text.begin(), json_text.end());
@@ -502,6 +504,14 @@ void applyParamsJsonText(P& p, std::string_view json_text, std::string_view disp
     msg.append(": expected a JSON object {\"name\": value, ...}");
     throw UsageError(msg);
   }
+  return j;
+}
+
+}  // namespace
+
+template <typename P>
+void applyParamsJsonText(P& p, std::string_view json_text, std::string_view display_name) {
+  const nlohmann::json j = parseParamsObject(json_text, display_name);
   P result = p;
   for (const auto& [key, value] : j.items()) {
     const ParamInfoT<P>* info = findParam<P>(key);
@@ -582,19 +592,7 @@ std::string paramsToAnnotatedJson(const Ekf21Params& p, const Paper21Params& p21
 
 void applyParamsJsonText(Ekf21Params& p, Paper21Params& p21, std::string_view json_text,
                          std::string_view display_name) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(json_text.begin(), json_text.end());
-  } catch (const nlohmann::json::exception& e) {
-    std::string msg(display_name);
-    msg.append(": not valid JSON: ").append(e.what());
-    throw UsageError(msg);
-  }
-  if (!j.is_object()) {
-    std::string msg(display_name);
-    msg.append(": expected a JSON object {\"name\": value, ...}");
-    throw UsageError(msg);
-  }
+  const nlohmann::json j = parseParamsObject(json_text, display_name);
   nlohmann::json own = nlohmann::json::object();
   nlohmann::json paper = nlohmann::json::object();
   for (const auto& [key, value] : j.items()) (key.starts_with("p21_") ? paper : own)[key] = value;
