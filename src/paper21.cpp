@@ -284,28 +284,24 @@ T Paper21<T>::measurementUpdate(const Vec3T& eps, const Mat213& C, const Mat3<T>
   // Forward substitution with the 3×3 factor, column by column on the 21-vectors (Eigen's general
   // triangular solve and matrix product are built for large operands and cost several times more
   // at this size); the downdate P − M Mᵀ column by column, as three scaled 21-vectors each.
+  // L's diagonal as reciprocals (the kernels' layout, src/ekf21_kernels.hpp) and z = L⁻¹ ε.
   const Mat3<T> L = llt.matrixL();
+  const T l[6] = {T(1) / L(0, 0), L(1, 0), T(1) / L(1, 1), L(2, 0), L(2, 1), T(1) / L(2, 2)};
+  Vec3T z;
+  z(0) = eps(0) * l[0];
+  z(1) = (eps(1) - l[1] * z(0)) * l[2];
+  z(2) = (eps(2) - l[3] * z(0) - l[4] * z(1)) * l[5];
   static const bool avx2 = detail::ekfSimdPath() == detail::SimdPath::kAvx2Fma;
   if (avx2) {
-    // The same with AVX2+FMA kernels (src/ekf21_kernels.hpp): L's diagonal as reciprocals.
-    const T l[6] = {T(1) / L(0, 0), L(1, 0), T(1) / L(1, 1), L(2, 0), L(2, 1), T(1) / L(2, 2)};
-    T z[3];
-    z[0] = eps(0) * l[0];
-    z[1] = (eps(1) - l[1] * z[0]) * l[2];
-    z[2] = (eps(2) - l[3] * z[0] - l[4] * z[1]) * l[5];
     Vec21 dx;
-    detail::correct21Avx2(s_.P.data(), C.data(), l, z, dx.data());
+    detail::correct21Avx2(s_.P.data(), C.data(), l, z.data(), dx.data());
     applyCorrection(dx);
     return d2;
   }
   Mat213 M;
-  M.col(0) = C.col(0) / L(0, 0);
-  M.col(1) = (C.col(1) - L(1, 0) * M.col(0)) / L(1, 1);
-  M.col(2) = (C.col(2) - L(2, 0) * M.col(0) - L(2, 1) * M.col(1)) / L(2, 2);
-  Vec3T z;
-  z(0) = eps(0) / L(0, 0);
-  z(1) = (eps(1) - L(1, 0) * z(0)) / L(1, 1);
-  z(2) = (eps(2) - L(2, 0) * z(0) - L(2, 1) * z(1)) / L(2, 2);
+  M.col(0) = C.col(0) * l[0];
+  M.col(1) = (C.col(1) - l[1] * M.col(0)) * l[2];
+  M.col(2) = (C.col(2) - l[3] * M.col(0) - l[4] * M.col(1)) * l[5];
   applyCorrection(M.lazyProduct(z));
   for (int j = 0; j < 21; ++j) s_.P.col(j) -= M.col(0) * M(j, 0) + M.col(1) * M(j, 1) + M.col(2) * M(j, 2);
   return d2;
@@ -398,6 +394,22 @@ void Paper21<T>::correctGyr(const Vec3T& gyr, T dt, bool saturated) {
   measurementUpdate(eps, C, HPH, r, false, &unused);
 }
 
+namespace {
+
+/// C = P Hᵀ and H P Hᵀ for the accelerometer and magnetometer, whose H has the same three blocks:
+/// He on η (columns 0..2), Hs on a state (`state_col`, the linear acceleration or the field) and the
+/// identity on a bias (`bias_col`).
+template <typename T>
+void crossCovariance(const Eigen::Matrix<T, 21, 21>& P, const Mat3<T>& He, int state_col, const Mat3<T>& Hs,
+                     int bias_col, Eigen::Matrix<T, 21, 3>* C, Mat3<T>* HPH) {
+  *C = P.template middleCols<3>(0) * He.transpose() + P.template middleCols<3>(state_col) * Hs.transpose() +
+       P.template middleCols<3>(bias_col);
+  *HPH = He * C->template middleRows<3>(0) + Hs * C->template middleRows<3>(state_col) +
+         C->template middleRows<3>(bias_col);
+}
+
+}  // namespace
+
 template <typename T>
 std::uint32_t Paper21<T>::correctAcc(const Vec3T& acc, T dt) {
   const Mat21& P = s_.P;
@@ -407,10 +419,9 @@ std::uint32_t Paper21<T>::correctAcc(const Vec3T& acc, T dt) {
   const Mat3<T> Rt = R.transpose();
   const Mat3<T> He = Rt * skew(r_earth);
   const Vec3T eps = acc - (Rt * r_earth + s_.bias_acc);
-  const Mat213 C = P.template middleCols<3>(kEta) * He.transpose() + P.template middleCols<3>(kLinAcc) * R +
-                   P.template middleCols<3>(kBiasAcc);
-  const Mat3<T> HPH = He * C.template middleRows<3>(kEta) + Rt * C.template middleRows<3>(kLinAcc) +
-                      C.template middleRows<3>(kBiasAcc);
+  Mat213 C;
+  Mat3<T> HPH;
+  crossCovariance(P, He, kLinAcc, Rt, kBiasAcc, &C, &HPH);
   bool inflated = false;
   s_.nis_acc = measurementUpdate(eps, C, HPH, c_.acc_n2 / dt, p_.covariance_inflation, &inflated);
   if (!inflated) return 0;
@@ -429,10 +440,9 @@ std::uint32_t Paper21<T>::correctMag(const Vec3T& m, T dt) {
   // dropping its x, y columns keeps the field from tilting the estimate.
   if (p_.mag_heading_only) He.template leftCols<2>().setZero();
   const Vec3T eps = m - (Rt * s_.field_earth + s_.bias_mag);
-  const Mat213 C = P.template middleCols<3>(kEta) * He.transpose() +
-                   P.template middleCols<3>(kField) * Rt.transpose() + P.template middleCols<3>(kBiasMag);
-  const Mat3<T> HPH = He * C.template middleRows<3>(kEta) + Rt * C.template middleRows<3>(kField) +
-                      C.template middleRows<3>(kBiasMag);
+  Mat213 C;
+  Mat3<T> HPH;
+  crossCovariance(P, He, kField, Rt, kBiasMag, &C, &HPH);
   bool inflated = false;
   s_.nis_mag = measurementUpdate(eps, C, HPH, c_.mag_n2 / dt, p_.covariance_inflation, &inflated);
   if (!inflated) return 0;

@@ -615,18 +615,14 @@ const std::vector<std::string>& presetNames() {
 
 void applyPreset(Ekf21Params& p, Paper21Params& p21, std::string_view name) {
   const std::string n = lower(trim(name));
-  if (n == "default") {
-    p = Ekf21Params();
-    p21 = Paper21Params();
-    return;
-  }
-  if (n != "paper") {
+  if (n != "default" && n != "paper") {
     std::string msg = "unknown preset '";
     msg.append(name).append("'; presets: default, paper");
     throw UsageError(msg);
   }
   p = Ekf21Params();
   p21 = Paper21Params();
+  if (n == "default") return;
   // The model and the two-step update of the paper.
   p.model = Ekf21Model::Paper21;
   p.covariance_inflation = true;
