@@ -638,6 +638,9 @@ void Ekf21<T>::initialiseFromWindow() {
     s_.rest.gyr_var = std::max(T(0), (w.gyr_sq / n - gmean.cwiseProduct(gmean)).sum() / T(3));
     s_.rest.bias_var0 = s_.rest.gyr_var / n;
     s_.rest.since_init = T(0);
+    s_.rest.bias_ref = gmean;
+    s_.rest.bias_ref_var = s_.rest.bias_var0;
+    s_.rest.bias_ref_age = T(0);
     if (w.mag_n > 1) {
       s_.rest.mag_var = std::max(T(0), (w.mag_sq / T(w.mag_n) - mmean.cwiseProduct(mmean)).sum() / T(3));
     }
@@ -1004,14 +1007,60 @@ void Ekf21<T>::headingFromField(const SampleIn& in, std::uint32_t* flags) {
   *flags |= kFlagReinitialised;
 }
 
+// The still stretch's mean rate against the bias as last measured at rest (the initial window, or
+// an earlier rest), which may have moved since by its random walk: both the mean of the whole
+// stretch (its noise shrinks as 1/n) and that of its last rest_time (it follows the start of a
+// turn). A steady slow turn, inside the low-pass's allowance, is thus not taken for a new bias.
+// The filter's x_g is no reference here: the zero-rate update would pull it along with the turn.
+// A norm of three axes against rest_sigmas standard deviations of one.
+template <typename T>
+bool Ekf21<T>::restMeanHolds(const SampleIn& in, T k2) {
+  Ekf21RestDetector<T>& r = s_.rest;
+  r.bias_ref_age += in.dt;
+  r.mean_n += T(1);
+  r.mean_gyr += (in.gyr - r.mean_gyr) / r.mean_n;
+  r.recent_n = std::min(r.recent_n + T(1), std::max(T(1), T(p_.rest_time) / in.dt));
+  r.recent_gyr += (in.gyr - r.recent_gyr) / r.recent_n;
+  // Every rest_time the stretch's mean so far is set aside; the one set aside before that leaves
+  // out at least the stretch's last rest_time, where a motion may have begun unnoticed.
+  r.snap_time += in.dt;
+  if (r.snap_time >= T(p_.rest_time)) {
+    r.safe_gyr = r.snap_gyr;
+    r.safe_n = r.snap_n;
+    r.snap_gyr = r.mean_gyr;
+    r.snap_n = r.mean_n;
+    r.snap_time = T(0);
+  }
+  const T ref_var = r.bias_ref_var + c_.gyr_rw2 * r.bias_ref_age;
+  return (r.mean_gyr - r.bias_ref).squaredNorm() <= k2 * (r.gyr_var / r.mean_n + ref_var) &&
+         (r.recent_gyr - r.bias_ref).squaredNorm() <= k2 * (r.gyr_var / r.recent_n + ref_var);
+}
+
+// A still stretch ends. If it was a rest ended by motion (not by its mean drifting off the bias),
+// its mean rate up to a rest_time before its end is the bias as measured now.
+template <typename T>
+void Ekf21<T>::restStretchEnds(bool by_motion) {
+  Ekf21RestDetector<T>& r = s_.rest;
+  if (by_motion && r.time >= T(p_.rest_time) && r.safe_n > T(0)) {
+    r.bias_ref = r.safe_gyr;
+    r.bias_ref_var = r.gyr_var / r.safe_n;
+    r.bias_ref_age = T(0);
+  }
+  r.time = T(0);
+  r.acc_ref = r.lp_acc;
+  r.mag_ref = r.lp_mag;
+  r.mean_n = r.recent_n = r.snap_n = r.safe_n = r.snap_time = T(0);
+}
+
 // Stage 7: rest detection (beyond the paper): still for rest_time → zero-rate update
 // y_g = x_g + v_g. Still means: the low-passed rate within rest_sigmas standard deviations of the
 // bias (the low-passed noise of the sensor, measured in the initial still window, plus the bias's
-// own uncertainty), the low-passed specific force within rest_acc_threshold of its value at the
+// own uncertainty) and the stretch's mean rate within them of the bias measured at rest
+// (restMeanHolds), the low-passed specific force within rest_acc_threshold of its value at the
 // start of the rest, and (9D) the low-passed field within rest_sigmas standard deviations of its
 // value at the start (a slow turn moves the field in the sensor frame, a rest does not). Without a
 // noise estimate (no still initial window, or rest_sigmas = 0) the rate must stay below
-// rest_gyr_threshold instead and the field is not tested.
+// rest_gyr_threshold instead and neither the mean nor the field is tested.
 template <typename T>
 void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags) {
   if (!p_.rest_detection) return;
@@ -1021,6 +1070,7 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   bool still_now =
       (in.acc_present || r.lp_acc.squaredNorm() > T(0)) && (r.lp_acc - r.acc_ref).norm() < c_.rest_acc;
   const bool noise_known = p_.rest_sigmas > 0 && r.gyr_var >= T(0);
+  bool mean_ok = true;
   if (noise_known) {
     const T k2 = T(p_.rest_sigmas * p_.rest_sigmas);
     const T lp_factor = dtc.lp_var_factor;  // variance of the low-passed white noise / raw variance
@@ -1029,6 +1079,8 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
     r.since_init += in.dt;
     const T gyr_allow = T(3) * (r.gyr_var * lp_factor + r.bias_var0 + c_.gyr_rw2 * r.since_init);
     still_now = still_now && dw.squaredNorm() <= k2 * gyr_allow;
+    mean_ok = restMeanHolds(in, k2);
+    still_now = still_now && mean_ok;
     if (in.mag_present && r.mag_var >= T(0)) {
       // two low-passed values, three axes; the low-pass gain of a slower magnetometer is its own
       T mag_factor = lp_factor;
@@ -1045,9 +1097,7 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   if (still_now) {
     r.time += in.dt;
   } else {
-    r.time = T(0);
-    r.acc_ref = r.lp_acc;
-    r.mag_ref = r.lp_mag;
+    restStretchEnds(noise_known && mean_ok);
   }
   if (r.time >= T(p_.rest_time)) {
     bool inflated = false;

@@ -281,10 +281,24 @@ TEST(StressEkf21, VibrationInclination) {
   }
 }
 
-TEST(StressEkf21, SlowTurnsInclination) {
-  const Figures f = run(orient::simulate(scenario("slowturn", 100)), Ekf21Params(), true, {{5, 1e300}});
-  print("slowturn 9D", f);
-  EXPECT_LT(f.incl_rmse_deg, 0.5);  // measured 0.28 (heading and rest flags: see the targets)
+// Slow pans (1–2 °/s for 1–2 min) are not taken for rest: the mean rate of a still stretch is held
+// against the bias as last measured at rest. 9D heading and the rest flags at every rate; the 6D
+// turn angles are in the targets.
+TEST(StressEkf21, SlowTurnsAreNotRests) {
+  for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
+    const SimResult sim = orient::simulate(scenario("slowturn", rate));
+    const Figures f9 = run(sim, Ekf21Params(), true, {{5, 1e300}});
+    print("slowturn 9D (" + std::to_string(int(rate)) + " Hz)", f9);
+    EXPECT_LT(f9.incl_rmse_deg, 0.5) << rate;  // measured 0.28–0.29
+    EXPECT_LT(f9.stillFalsePositive(), 0.05)
+        << rate;  // 1.8–2.3 % (32 % at 100 Hz when x_g was the reference)
+    if (rate == 100) {
+      EXPECT_LT(f9.heading_rmse_deg, 1.5);  // 0.65 (4.39 with x_g as the reference)
+    }
+    const Figures f6 = run(sim, Ekf21Params(), false, {{5, 1e300}});
+    print("slowturn 6D (" + std::to_string(int(rate)) + " Hz)", f6);
+    EXPECT_LT(f6.stillFalsePositive(), 0.08) << rate;  // 1.8, 2.0, 2.1, 5.7 % (52 % at 100 Hz)
+  }
 }
 
 TEST(StressEkf21, SmallHardIron) {

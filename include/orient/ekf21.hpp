@@ -166,6 +166,16 @@ struct ORIENT_API Ekf21RestDetector {
   T bias_var0 = T(0);   ///< rad²/s², variance of the still window's mean rate (the initial bias)
   T since_init = T(0);  ///< s since the still window
   T dt_mean = T(0);     ///< s, running mean sample period (gap detection)
+  Vec3<T> mean_gyr = Vec3<T>::Zero();    ///< rad/s, mean raw rate of the still stretch so far
+  T mean_n = T(0);                       ///< samples in mean_gyr
+  Vec3<T> recent_gyr = Vec3<T>::Zero();  ///< rad/s, mean raw rate of the stretch's last rest_time
+  T recent_n = T(0);                     ///< samples in recent_gyr (at most rest_time's)
+  Vec3<T> snap_gyr = Vec3<T>::Zero(), safe_gyr = Vec3<T>::Zero();  ///< rad/s, mean_gyr set aside
+  T snap_n = T(0), safe_n = T(0);  ///< samples in snap_gyr (last rest_time mark), safe_gyr (the one before)
+  T snap_time = T(0);              ///< s since the last mark
+  Vec3<T> bias_ref = Vec3<T>::Zero();  ///< rad/s, the bias as last measured at rest (window or rest mean)
+  T bias_ref_var = T(0);               ///< rad²/s², variance of bias_ref per axis
+  T bias_ref_age = T(0);               ///< s since bias_ref was measured
 };
 
 /// Running mean squares of the innovations that steer the orientation, for the reported covariance
@@ -436,6 +446,8 @@ class ORIENT_API Ekf21 {
   void correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& dtc, std::uint32_t* flags);
   void correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
   void restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
+  bool restMeanHolds(const SampleIn& in, T k2);
+  void restStretchEnds(bool by_motion);
   void monitorAcc(T east, T north, T gain);  ///< Ekf21NoiseMonitor::acc_ms (reportedCovariance)
   void monitorMag(T east, T north, T dt);    ///< Ekf21NoiseMonitor::mag_ms (reportedCovariance)
   bool healthy(bool full) const;  ///< covariance finite (full: all of it), variances ≥ 0, state finite
