@@ -1036,12 +1036,12 @@ bool Ekf21<T>::restMeanHolds(const SampleIn& in, T k2) {
          (r.recent_gyr - r.bias_ref).squaredNorm() <= k2 * (r.gyr_var / r.recent_n + ref_var);
 }
 
-// A still stretch ends. If it was a rest ended by motion (not by its mean drifting off the bias),
-// its mean rate up to a rest_time before its end is the bias as measured now.
+// A still stretch ends. If it was a rest, its mean rate up to a rest_time before its end (where a
+// motion, or a turn mistaken for rest, may have begun) is the bias as measured now.
 template <typename T>
-void Ekf21<T>::restStretchEnds(bool by_motion) {
+void Ekf21<T>::restStretchEnds() {
   Ekf21RestDetector<T>& r = s_.rest;
-  if (by_motion && r.time >= T(p_.rest_time) && r.safe_n > T(0)) {
+  if (r.time >= T(p_.rest_time) && r.safe_n > T(0)) {
     r.bias_ref = r.safe_gyr;
     r.bias_ref_var = r.gyr_var / r.safe_n;
     r.bias_ref_age = T(0);
@@ -1070,7 +1070,6 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   bool still_now =
       (in.acc_present || r.lp_acc.squaredNorm() > T(0)) && (r.lp_acc - r.acc_ref).norm() < c_.rest_acc;
   const bool noise_known = p_.rest_sigmas > 0 && r.gyr_var >= T(0);
-  bool mean_ok = true;
   if (noise_known) {
     const T k2 = T(p_.rest_sigmas * p_.rest_sigmas);
     const T lp_factor = dtc.lp_var_factor;  // variance of the low-passed white noise / raw variance
@@ -1079,8 +1078,7 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
     r.since_init += in.dt;
     const T gyr_allow = T(3) * (r.gyr_var * lp_factor + r.bias_var0 + c_.gyr_rw2 * r.since_init);
     still_now = still_now && dw.squaredNorm() <= k2 * gyr_allow;
-    mean_ok = restMeanHolds(in, k2);
-    still_now = still_now && mean_ok;
+    still_now = restMeanHolds(in, k2) && still_now;
     if (in.mag_present && r.mag_var >= T(0)) {
       // two low-passed values, three axes; the low-pass gain of a slower magnetometer is its own
       T mag_factor = lp_factor;
@@ -1097,7 +1095,7 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   if (still_now) {
     r.time += in.dt;
   } else {
-    restStretchEnds(noise_known && mean_ok);
+    restStretchEnds();
   }
   if (r.time >= T(p_.rest_time)) {
     bool inflated = false;

@@ -289,15 +289,14 @@ TEST(StressEkf21, SlowTurnsAreNotRests) {
     const SimResult sim = orient::simulate(scenario("slowturn", rate));
     const Figures f9 = run(sim, Ekf21Params(), true, {{5, 1e300}});
     print("slowturn 9D (" + std::to_string(int(rate)) + " Hz)", f9);
-    EXPECT_LT(f9.incl_rmse_deg, 0.5) << rate;  // measured 0.28–0.29
-    EXPECT_LT(f9.stillFalsePositive(), 0.05)
-        << rate;  // 1.8–2.3 % (32 % at 100 Hz when x_g was the reference)
+    EXPECT_LT(f9.incl_rmse_deg, 0.5) << rate;          // measured 0.28–0.31
+    EXPECT_LT(f9.stillFalsePositive(), 0.05) << rate;  // 1.5–2.0 % (32 % at 100 Hz with x_g as reference)
     if (rate == 100) {
-      EXPECT_LT(f9.heading_rmse_deg, 1.5);  // 0.65 (4.39 with x_g as the reference)
+      EXPECT_LT(f9.heading_rmse_deg, 1.5);  // 0.59 (4.39)
     }
     const Figures f6 = run(sim, Ekf21Params(), false, {{5, 1e300}});
     print("slowturn 6D (" + std::to_string(int(rate)) + " Hz)", f6);
-    EXPECT_LT(f6.stillFalsePositive(), 0.08) << rate;  // 1.8, 2.0, 2.1, 5.7 % (52 % at 100 Hz)
+    EXPECT_LT(f6.stillFalsePositive(), 0.05) << rate;  // 1.5–2.2 % (54 % at 100 Hz)
   }
 }
 

@@ -60,8 +60,8 @@ TEST(StressTargets, HardIronOfAnySize) {
 }
 
 // Slow pans (1–2 °/s for 1–2 min) are not taken for rest: in 6D each turn's estimated angle within
-// 5° of the true one (measured errors −16.1, −7.9, −15.0° for turns of +58, −238, +119°), 9D heading
-// RMSE within 2° (0.65°), and at most 5 % of the turning samples flagged still (2.0 % in 9D and 6D).
+// 5° of the true one (measured errors −12.3, −5.7, −10.1° for turns of +58, −238, +119°), 9D heading
+// RMSE within 2° (0.59°), and at most 5 % of the turning samples flagged still (1.5 % in 9D and 6D).
 TEST(StressTargets, SlowPansAreNotErased) {
   const SimResult sim = orient::simulate(scenario("slowturn", 100));
   for (bool mag : {false, true}) {

@@ -447,7 +447,7 @@ class ORIENT_API Ekf21 {
   void correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
   void restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
   bool restMeanHolds(const SampleIn& in, T k2);
-  void restStretchEnds(bool by_motion);
+  void restStretchEnds();
   void monitorAcc(T east, T north, T gain);  ///< Ekf21NoiseMonitor::acc_ms (reportedCovariance)
   void monitorMag(T east, T north, T dt);    ///< Ekf21NoiseMonitor::mag_ms (reportedCovariance)
   bool healthy(bool full) const;  ///< covariance finite (full: all of it), variances ≥ 0, state finite
