@@ -138,23 +138,26 @@ void Ekf21<T>::setup() {
   const bool monitor = p_.gyr_noise > 0;
   c_.acc_ms_tc = monitor && p_.acc_noise > 0 ? T(p_.acc_noise / p_.gyr_noise / p_.gravity) : T(0);
   c_.mag_ms_tc_num = monitor && p_.mag_noise > 0 ? T(p_.mag_noise / p_.gyr_noise) : T(0);
-  dtc_ = DtCoeffs{};  // the parameters behind them may have changed
+  dtc_[0] = dtc_[1] = DtCoeffs{};  // the parameters behind them may have changed
 }
 
 template <typename T>
 const typename Ekf21<T>::DtCoeffs& Ekf21<T>::dtCoeffs(T dt) {
-  if (dt != dtc_.dt) {
-    dtc_.dt = dt;
-    dtc_.k_rest = dt / (T(p_.rest_filter_tau) + dt);
-    dtc_.k_acc_lp = dt / (T(p_.acc_lowpass_tau) + dt);
-    dtc_.k_mag_lp = dt / (T(kMagLowpassTau) + dt);
-    dtc_.k_acc_ms = dt / (c_.acc_ms_tc + dt);
-    dtc_.lp_var_factor = dtc_.k_rest / (T(2) - dtc_.k_rest);
-    dtc_.r_acc = c_.acc_n2 / dt;
-    dtc_.r_mag = c_.mag_n2 / dt;
-    dtc_.r_rest = c_.rest_n2 / dt;
+  if (dt == dtc_[dtc_last_].dt) return dtc_[dtc_last_];
+  dtc_last_ ^= 1;
+  DtCoeffs& c = dtc_[dtc_last_];
+  if (dt != c.dt) {
+    c.dt = dt;
+    c.k_rest = dt / (T(p_.rest_filter_tau) + dt);
+    c.k_acc_lp = dt / (T(p_.acc_lowpass_tau) + dt);
+    c.k_mag_lp = dt / (T(kMagLowpassTau) + dt);
+    c.k_acc_ms = dt / (c_.acc_ms_tc + dt);
+    c.lp_var_factor = c.k_rest / (T(2) - c.k_rest);
+    c.r_acc = c_.acc_n2 / dt;
+    c.r_mag = c_.mag_n2 / dt;
+    c.r_rest = c_.rest_n2 / dt;
   }
-  return dtc_;
+  return c;
 }
 
 template <typename T>

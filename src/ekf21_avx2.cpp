@@ -53,6 +53,21 @@ struct Col<double> {
     c = _mm256_fnmadd_pd(x.c, v, c);
     d = _mm_fnmadd_pd(x.d, _mm256_castpd256_pd128(v), d);
   }
+  // The same on rows 0..11 only (d untouched).
+  ORIENT_AVX2 static Col loadTop(const double* p) {
+    return {_mm256_loadu_pd(p), _mm256_loadu_pd(p + 4), _mm256_loadu_pd(p + 8), _mm_setzero_pd()};
+  }
+  ORIENT_AVX2 void storeTop(double* p) const {
+    _mm256_storeu_pd(p, a);
+    _mm256_storeu_pd(p + 4, b);
+    _mm256_storeu_pd(p + 8, c);
+  }
+  ORIENT_AVX2 void fnmaddTop(const Col& x, double s) {
+    const __m256d v = _mm256_set1_pd(s);
+    a = _mm256_fnmadd_pd(x.a, v, a);
+    b = _mm256_fnmadd_pd(x.b, v, b);
+    c = _mm256_fnmadd_pd(x.c, v, c);
+  }
 };
 
 template <>
@@ -87,7 +102,47 @@ struct Col<float> {
     b = _mm_fnmadd_ps(x.b, v4, b);
     c = _mm_fnmadd_ps(x.c, v4, c);
   }
+  // The same on rows 0..11 only (c untouched).
+  ORIENT_AVX2 static Col loadTop(const float* p) {
+    return {_mm256_loadu_ps(p), _mm_loadu_ps(p + 8), _mm_setzero_ps()};
+  }
+  ORIENT_AVX2 void storeTop(float* p) const {
+    _mm256_storeu_ps(p, a);
+    _mm_storeu_ps(p + 8, b);
+  }
+  ORIENT_AVX2 void fnmaddTop(const Col& x, float s) {
+    const __m256 v = _mm256_set1_ps(s);
+    a = _mm256_fnmadd_ps(x.a, v, a);
+    b = _mm_fnmadd_ps(x.b, _mm256_castps256_ps128(v), b);
+  }
 };
+
+// Rows 12, 13 of columns 0..11 of P from rows 0..11 of columns 12, 13 (P(12, j) = P(j, 12)).
+ORIENT_AVX2 void mirrorLastRows(double* P) {
+  const double* c12 = P + 12 * kN;
+  const double* c13 = P + 13 * kN;
+  for (int j = 0; j < 12; j += 4) {
+    const __m256d a = _mm256_loadu_pd(c12 + j), b = _mm256_loadu_pd(c13 + j);
+    const __m256d lo = _mm256_unpacklo_pd(a, b), hi = _mm256_unpackhi_pd(a, b);  // rows j, j+2 | j+1, j+3
+    _mm_storeu_pd(P + j * kN + 12, _mm256_castpd256_pd128(lo));
+    _mm_storeu_pd(P + (j + 1) * kN + 12, _mm256_castpd256_pd128(hi));
+    _mm_storeu_pd(P + (j + 2) * kN + 12, _mm256_extractf128_pd(lo, 1));
+    _mm_storeu_pd(P + (j + 3) * kN + 12, _mm256_extractf128_pd(hi, 1));
+  }
+}
+
+ORIENT_AVX2 void mirrorLastRows(float* P) {
+  const float* c12 = P + 12 * kN;
+  const float* c13 = P + 13 * kN;
+  for (int j = 0; j < 12; j += 4) {
+    const __m128 a = _mm_loadu_ps(c12 + j), b = _mm_loadu_ps(c13 + j);
+    const __m128 lo = _mm_unpacklo_ps(a, b), hi = _mm_unpackhi_ps(a, b);  // rows j, j+1 | j+2, j+3
+    _mm_storel_pi(reinterpret_cast<__m64*>(P + j * kN + 12), lo);
+    _mm_storeh_pi(reinterpret_cast<__m64*>(P + (j + 1) * kN + 12), lo);
+    _mm_storel_pi(reinterpret_cast<__m64*>(P + (j + 2) * kN + 12), hi);
+    _mm_storeh_pi(reinterpret_cast<__m64*>(P + (j + 3) * kN + 12), hi);
+  }
+}
 
 template <typename T>
 ORIENT_AVX2 void gainColumns(const T* P, int bias_col, const GainTerm<T>* terms, int n_terms, T* C) {
@@ -126,12 +181,25 @@ ORIENT_AVX2 void correct(T* P, const T* C, const T* L, const T* z, T* dx) {
   w0.store(W[0]);
   w1.store(W[1]);
   w2.store(W[2]);
-  for (int j = 0; j < kN; ++j) {
+  // P ← P − W Wᵀ. Columns 12 and 13 whole; of columns 0..11 only rows 0..11 (the rows that fill
+  // whole registers), their rows 12, 13 then copied from rows j of columns 12, 13: P is symmetric to
+  // the last bit and P(i, j) − Σ W(i, k) W(j, k) is the same sequence of fused operations as for
+  // P(j, i), so the copies are the values the full square would have computed, for a fifth fewer
+  // operations.
+  for (int j = 12; j < kN; ++j) {
     Col<T> col = Col<T>::load(P + kN * j);
     col.fnmadd(w0, W[0][j]);
     col.fnmadd(w1, W[1][j]);
     col.fnmadd(w2, W[2][j]);
     col.store(P + kN * j);
+  }
+  mirrorLastRows(P);
+  for (int j = 0; j < 12; ++j) {
+    Col<T> col = Col<T>::loadTop(P + kN * j);
+    col.fnmaddTop(w0, W[0][j]);
+    col.fnmaddTop(w1, W[1][j]);
+    col.fnmaddTop(w2, W[2][j]);
+    col.storeTop(P + kN * j);
   }
 }
 

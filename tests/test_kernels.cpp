@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdlib>
 #include <random>
 #include <string_view>
@@ -83,6 +84,48 @@ TEST(Ekf21Kernels, CorrectMatchesTheDenseFormulaAndStaysExactlySymmetric) {
   REQUIRE_AVX2();
   checkCorrect<double>();
   checkCorrect<float>();
+}
+
+// The kernel computes rows 12, 13 of columns 0..11 as copies of their mirror entries; each entry must
+// still be, to the last bit, the full square's sequence of fused operations
+// P(i, j) − W(i, 0) W(j, 0) − W(i, 1) W(j, 1) − W(i, 2) W(j, 2), with W = C L⁻ᵀ as the kernel forms it.
+template <typename T>
+void checkCorrectBitExact() {
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> u(0.5, 2.0), v(-1.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    const MatP<T> P0 = randomCovariance<T>(rng);
+    const MatC<T> C = randomColumns<T>(rng);
+    const T l[6] = {T(1) / T(u(rng)), T(v(rng)), T(1) / T(u(rng)), T(v(rng)), T(v(rng)), T(1) / T(u(rng))};
+    const T z[3] = {T(v(rng)), T(v(rng)), T(v(rng))};
+    MatC<T> W;
+    Eigen::Matrix<T, 14, 1> dx_ref;
+    for (int i = 0; i < 14; ++i) {
+      W(i, 0) = C(i, 0) * l[0];
+      W(i, 1) = std::fma(-W(i, 0), l[1], C(i, 1)) * l[2];
+      W(i, 2) = std::fma(-W(i, 1), l[4], std::fma(-W(i, 0), l[3], C(i, 2))) * l[5];
+      dx_ref(i) = std::fma(W(i, 2), z[2], std::fma(W(i, 1), z[1], W(i, 0) * z[0]));
+    }
+    MatP<T> P_ref;
+    for (int j = 0; j < 14; ++j) {
+      for (int i = 0; i < 14; ++i) {
+        T p = P0(i, j);
+        for (int k = 0; k < 3; ++k) p = std::fma(-W(i, k), W(j, k), p);
+        P_ref(i, j) = p;
+      }
+    }
+    MatP<T> P = P0;
+    Eigen::Matrix<T, 14, 1> dx;
+    correctAvx2(P.data(), C.data(), l, z, dx.data());
+    EXPECT_TRUE((P.array() == P_ref.array()).all()) << "trial " << trial;
+    EXPECT_TRUE((dx.array() == dx_ref.array()).all()) << "trial " << trial;
+  }
+}
+
+TEST(Ekf21Kernels, CorrectIsTheFullSquaresFusedSequenceToTheLastBit) {
+  REQUIRE_AVX2();
+  checkCorrectBitExact<double>();
+  checkCorrectBitExact<float>();
 }
 
 template <typename T>

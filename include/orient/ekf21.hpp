@@ -397,7 +397,9 @@ class ORIENT_API Ekf21 {
     T mag_ms_tc_num;  ///< µT·s: mag_noise / gyr_noise (the heading channel's 1/k times |m_h|)
   };
   /// Coefficients that depend on dt only (low-pass gains, measurement variances): recomputed when
-  /// dt changes, so that a log at a constant rate pays no division for them per sample.
+  /// dt changes, so that a log at a constant rate pays no division for them per sample. Two sets are
+  /// kept (the last two dt seen): time stamps with a fixed number of decimals give intervals that
+  /// alternate between neighbouring doubles (t_i − t_{i−1} rounds differently as t grows).
   struct DtCoeffs {
     T dt = T(-1);                                       ///< the dt they were computed for (-1: none yet)
     T k_rest = T(0), k_acc_lp = T(0), k_mag_lp = T(0);  ///< dt / (τ + dt) of the three low-passes
@@ -446,7 +448,8 @@ class ORIENT_API Ekf21 {
 
   Ekf21Params p_;
   Coeffs c_{};
-  DtCoeffs dtc_{};
+  DtCoeffs dtc_[2]{};
+  int dtc_last_ = 0;  ///< the entry of dtc_ used last
   Ekf21State<T> s_;
   bool avx2_ = false;         ///< covariance kernels: AVX2+FMA (src/ekf21_kernels.hpp) or portable
   bool state_given_ = false;  ///< set by setState(): the next step checks the incoming state too
