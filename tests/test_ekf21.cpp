@@ -4,6 +4,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <random>
 
@@ -331,6 +332,40 @@ TEST(Ekf21Api, StateRoundTripSplitsARunExactly) {
   }
   EXPECT_EQ(whole.quaternion().coeffs(), second.quaternion().coeffs());
   EXPECT_EQ(whole.covariance(), second.covariance());
+}
+
+// Time stamps with a fixed number of decimals give intervals that differ in their last bits; the
+// coefficients cached per dt must follow them, and setParams() must drop every cached set: a filter
+// whose parameters change mid-run equals, to the last bit, a fresh filter with the new parameters
+// continuing from its state.
+TEST(Ekf21Api, JitteredDtAndSetParamsMatchAFreshFilterExactly) {
+  const SimResult sim = simulate(simScenario("brisk"));
+  const double jitter[3] = {0.01, std::nextafter(0.01, 1.0), std::nextafter(0.01, 0.0)};
+  auto dtAt = [&](std::size_t i) { return i == 0 ? 0.0 : jitter[(i * 7) % 11 % 3]; };
+  Ekf21Params changed;
+  changed.acc_lowpass_tau = 0.5;
+  changed.rest_filter_tau = 0.2;
+  changed.mag_noise = 4.0;
+  changed.acc_noise = 0.7;
+  const std::size_t half = 2500, n = 5000;
+  Ekf21d whole;
+  Ekf21State<double> at_half;
+  for (std::size_t i = 0; i < half; ++i) {
+    const auto& s = sim.imu[i];
+    whole.update(s.gyr_body, s.acc_body, s.mag_body, dtAt(i));
+  }
+  at_half = whole.getState();
+  whole.setParams(changed);
+  Ekf21d fresh(changed);
+  fresh.setState(at_half);
+  for (std::size_t i = half; i < n; ++i) {
+    const auto& s = sim.imu[i];
+    whole.update(s.gyr_body, s.acc_body, s.mag_body, dtAt(i));
+    fresh.update(s.gyr_body, s.acc_body, s.mag_body, dtAt(i));
+    ASSERT_EQ(whole.quaternion().coeffs(), fresh.quaternion().coeffs()) << "sample " << i;
+  }
+  EXPECT_EQ(whole.covariance(), fresh.covariance());
+  EXPECT_GT(whole.diagnostics().still_samples, 0u);  // the rest update (r_rest, lp_var_factor) took part
 }
 
 TEST(Ekf21Api, BatchEqualsPerSample) {
