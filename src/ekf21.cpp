@@ -910,9 +910,24 @@ void Ekf21<T>::correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   const T dt = in.dt_mag;
   Ekf21MagGate<T>& gate = s_.mag_gate;
   const Mat3<T> Rm = s_.q_earth_body.toRotationMatrix();
-  const Vec3T mc = in.mag - s_.bias_mag;
-  const T mc_norm = mc.norm();
   const T ref_norm = s_.mag_ref_earth.norm();
+  // The gate tests m - x_m low-passed just enough that the norm tolerance is mag_gate_sigmas
+  // standard deviations of its noise (one sample's, measured in the still window): the variance of
+  // a first-order low-pass of gain k is k/(2 - k) of the raw one, so k = 2q/(σ² + q) with
+  // q = (tolerance / mag_gate_sigmas)², or 1 (the raw sample) where the noise is small enough.
+  T k_gate = T(1);
+  if (p_.mag_gate_sigmas > 0 && s_.rest.mag_var > T(0)) {
+    const T tol = c_.mag_norm_tol * ref_norm / T(p_.mag_gate_sigmas);
+    k_gate = std::min(T(1), T(2) * tol * tol / (s_.rest.mag_var + tol * tol));
+  }
+  if (!gate.mc_started || k_gate >= T(1)) {
+    gate.mc = in.mag - s_.bias_mag;
+    gate.mc_started = true;
+  } else {
+    gate.mc += k_gate * (in.mag - s_.bias_mag - gate.mc);
+  }
+  const Vec3T mc = gate.mc;
+  const T mc_norm = mc.norm();
   const Vec3T up_body = Rm.row(2).transpose();
   // sines of the measured and the reference dip (no asin per sample: see dipDiffers)
   const T sin_dip_meas = std::clamp(-up_body.dot(mc) / mc_norm, T(-1), T(1));

@@ -108,6 +108,9 @@ std::vector<ParamInfo> makeEkf21Table() {
                      "a field off its reference this long becomes the new reference"),
       ORIENT_PARAM_D(P, mag_recovery_time, "s", 0.0, 1e6,
                      "after a disturbance, the field must be back this long"),
+      ORIENT_PARAM_D(P, mag_gate_sigmas, "1", 0.0, 1e3,
+                     "the gate's field is low-passed until the norm tolerance is this many standard "
+                     "deviations of its noise; 0 = raw samples"),
       ORIENT_PARAM_D(P, heading_reset_deg, "deg", 0.0, 180.0,
                      "heading off the undisturbed field by more than this (for heading_reset_time) is "
                      "re-initialised from the field; 0 = never"),

@@ -300,6 +300,33 @@ TEST(StressEkf21, SlowTurnsAreNotRests) {
   }
 }
 
+// The magnetometer gate tests a field low-passed to its noise (mag_gate_sigmas): at 1000 Hz, where one
+// sample's noise (1.6 µT) approaches the norm tolerance, the raw sample tripped the gate on most
+// samples and the heading drifted; at 100 Hz the noise is small enough that the raw sample is tested,
+// bit for bit as with mag_gate_sigmas = 0.
+TEST(StressEkf21, MagGateAtHighRates) {
+  const SimResult fast = orient::simulate(scenario("brisk", 1000));
+  Ekf21Params raw;
+  raw.mag_gate_sigmas = 0;
+  const Figures f = run(fast, Ekf21Params(), true, {{10, 1e300}});
+  const Figures f0 = run(fast, raw, true, {{10, 1e300}});
+  print("brisk 1000 Hz", f);
+  print("brisk 1000 Hz, raw gate", f0);
+  EXPECT_LT(f.heading_rmse_deg, 3.0);                            // measured 1.93
+  EXPECT_GT(f0.heading_rmse_deg, 4.0);                           // 6.0: what the low-pass removes
+  EXPECT_LT(f.magFalsePositive(), 0.9 * f0.magFalsePositive());  // 82 % against 98 %
+  const SimResult slow = orient::simulate(scenario("brisk", 100));
+  Ekf21d a{Ekf21Params()}, b{raw};
+  for (std::size_t i = 0; i < slow.imu.size(); ++i) {
+    const auto& s = slow.imu[i];
+    const double dt = i == 0 ? 0.0 : 1.0 / slow.config.rate_hz;
+    ASSERT_EQ(a.update(s.gyr_body, s.acc_body, s.mag_body, dt),
+              b.update(s.gyr_body, s.acc_body, s.mag_body, dt))
+        << i;
+    ASSERT_EQ(a.quaternion().coeffs(), b.quaternion().coeffs()) << i;
+  }
+}
+
 TEST(StressEkf21, SmallHardIron) {
   // 2 µT of hard iron, with and without the scenario's soft iron, after 60 s.
   for (bool soft : {true, false}) {

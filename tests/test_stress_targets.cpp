@@ -25,9 +25,9 @@ TEST(StressTargets, GyroscopeScaleErrorsAndMisalignment) {
   }
 }
 
-// The same figure at every sampling rate: brisk total within 1° at 50–1000 Hz (measured 0.63, 0.70,
-// 1.38, 4.67°), vibration total within 1.5° (0.79° at 100 Hz, 2.65° at 1000 Hz), spin with an
-// ideal gyroscope within 2° (2.76° at 1000 Hz).
+// The same figure at every sampling rate: brisk total within 1° at 50–1000 Hz (measured 0.63, 0.71,
+// 1.91, 1.96°), vibration total within 1.5° (0.79° at 100 Hz, 0.76° at 1000 Hz), spin with an
+// ideal gyroscope within 2° (1.00–1.11°).
 TEST(StressTargets, SameAccuracyAtEveryRate) {
   for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
     const Figures b = run(orient::simulate(scenario("brisk", rate)), Ekf21Params(), true, {{10, 1e300}});
@@ -83,9 +83,9 @@ TEST(StressTargets, SlowPansAreNotErased) {
 }
 
 // An undisturbed field is not flagged disturbed: at most 5 % of the samples with kFlagMagDisturbed or
-// kFlagMagInflated on brisk at every rate (measured 0.5, 2.4, 14.1, 100 %), the soft-iron recording
-// without hard iron (25 %) and the spin recording with an ideal gyroscope (0–1.4 % at 50–200 Hz, 100 % at
-// 1000 Hz).
+// kFlagMagInflated on brisk at every rate (measured 0.5, 2.6, 37.4, 82.2 %), the soft-iron recording
+// without hard iron (25 %) and the spin recording with an ideal gyroscope (0–1.3 % at 50–200 Hz, 44.7 %
+// at 1000 Hz).
 TEST(StressTargets, UndisturbedFieldIsNotFlagged) {
   for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
     const Figures b = run(orient::simulate(scenario("brisk", rate)), Ekf21Params(), true, {});

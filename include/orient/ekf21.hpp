@@ -109,9 +109,13 @@ struct ORIENT_API Ekf21Params {
   double mag_ref_rw = 0.002;           ///< µT/√s: random walk of the earth field m_n (m_N, m_U states)
   double mag_accept_time = 120.0;      ///< s: a field off its reference this long becomes the new reference
   double mag_recovery_time = 0.3;      ///< s: after a disturbance, the field must be back this long
-  double heading_reset_deg = 15.0;     ///< deg: heading off the (undisturbed) field by more than this ...
-  double heading_reset_time = 2.0;     ///< s: ... for this long is re-initialised from the field (0° = off)
-  double tilt_reset_deg = 30.0;        ///< deg: tilt off the low-passed specific force by more than this ...
+  /// The gate tests m − x_m low-passed until the norm tolerance is this many standard deviations of
+  /// its noise (one sample's noise measured in the still window): a raw sample where the noise is
+  /// small enough, the mean of a few where a high sampling rate makes each sample noisier. 0 = raw.
+  double mag_gate_sigmas = 3.0;
+  double heading_reset_deg = 15.0;  ///< deg: heading off the (undisturbed) field by more than this ...
+  double heading_reset_time = 2.0;  ///< s: ... for this long is re-initialised from the field (0° = off)
+  double tilt_reset_deg = 30.0;     ///< deg: tilt off the low-passed specific force by more than this ...
   double tilt_reset_time = 3.0;  ///< s: ... for this long is re-initialised from it, heading kept (0° = off)
   // --- initialisation, §3.8 ---
   double init_window = 1.0;              ///< s: length of the still window used for initialisation
@@ -147,11 +151,13 @@ struct ORIENT_API Ekf21InitWindow {
 /// low-passed field used when a lasting change becomes the new reference.
 template <typename T>
 struct ORIENT_API Ekf21MagGate {
-  T bad_time = T(0);          ///< s the field has been off its reference without interruption
-  T ok_time = T(1e9);         ///< s since the field was last off its reference
-  T lp_norm = T(0);           ///< low-passed |m - x_m| (1 s), for re-acceptance
-  T lp_dip_sin = T(0);        ///< low-passed sin(dip) (1 s), for re-acceptance
-  T heading_off_time = T(0);  ///< s the heading has been far off the field's (re-acquisition)
+  T bad_time = T(0);             ///< s the field has been off its reference without interruption
+  T ok_time = T(1e9);            ///< s since the field was last off its reference
+  T lp_norm = T(0);              ///< low-passed |m - x_m| (1 s), for re-acceptance
+  T lp_dip_sin = T(0);           ///< low-passed sin(dip) (1 s), for re-acceptance
+  T heading_off_time = T(0);     ///< s the heading has been far off the field's (re-acquisition)
+  Vec3<T> mc = Vec3<T>::Zero();  ///< µT, m - x_m as the gate tests it (low-passed to its noise)
+  bool mc_started = false;
 };
 
 /// Rest detection and the low-passed samples its tests (and the initial window's) use.
