@@ -153,6 +153,7 @@ const typename Ekf21<T>::DtCoeffs& Ekf21<T>::dtCoeffs(T dt) {
     c.k_mag_lp = dt / (T(kMagLowpassTau) + dt);
     c.k_acc_ms = dt / (c_.acc_ms_tc + dt);
     c.lp_var_factor = c.k_rest / (T(2) - c.k_rest);
+    c.rest_samples = std::max(T(1), T(p_.rest_time) / dt);
     c.r_acc = c_.acc_n2 / dt;
     c.r_mag = c_.mag_n2 / dt;
     c.r_rest = c_.rest_n2 / dt;
@@ -1032,12 +1033,12 @@ void Ekf21<T>::headingFromField(const SampleIn& in, std::uint32_t* flags) {
 // The filter's x_g is no reference here: the zero-rate update would pull it along with the turn.
 // A norm of three axes against rest_sigmas standard deviations of one.
 template <typename T>
-bool Ekf21<T>::restMeanHolds(const SampleIn& in, T k2) {
+bool Ekf21<T>::restMeanHolds(const SampleIn& in, const DtCoeffs& dtc, T k2) {
   Ekf21RestDetector<T>& r = s_.rest;
   r.bias_ref_age += in.dt;
   r.mean_n += T(1);
   r.mean_gyr += (in.gyr - r.mean_gyr) / r.mean_n;
-  r.recent_n = std::min(r.recent_n + T(1), std::max(T(1), T(p_.rest_time) / in.dt));
+  r.recent_n = std::min(r.recent_n + T(1), dtc.rest_samples);
   r.recent_gyr += (in.gyr - r.recent_gyr) / r.recent_n;
   // Every rest_time the stretch's mean so far is set aside; the one set aside before that leaves
   // out at least the stretch's last rest_time, where a motion may have begun unnoticed.
@@ -1096,7 +1097,7 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
     r.since_init += in.dt;
     const T gyr_allow = T(3) * (r.gyr_var * lp_factor + r.bias_var0 + c_.gyr_rw2 * r.since_init);
     still_now = still_now && dw.squaredNorm() <= k2 * gyr_allow;
-    still_now = restMeanHolds(in, k2) && still_now;
+    still_now = restMeanHolds(in, dtc, k2) && still_now;
     if (in.mag_present && r.mag_var >= T(0)) {
       // two low-passed values, three axes; the low-pass gain of a slower magnetometer is its own
       T mag_factor = lp_factor;

@@ -422,6 +422,7 @@ class ORIENT_API Ekf21 {
     T r_acc = T(0), r_mag = T(0), r_rest = T(0);        ///< N² / dt of the three measurement updates
     T k_acc_ms = T(0);       ///< dt / (acc_ms_tc + dt): gain of the accelerometer noise monitor
     T lp_var_factor = T(0);  ///< k / (2 − k), k = k_rest: variance of low-passed white noise over the raw one
+    T rest_samples = T(1);  ///< rest_time / dt, at least 1: samples in the rest test's recent mean
   };
   const DtCoeffs& dtCoeffs(T dt);
   void setup();
@@ -454,7 +455,7 @@ class ORIENT_API Ekf21 {
   void correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& dtc, std::uint32_t* flags);
   void correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
   void restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
-  bool restMeanHolds(const SampleIn& in, T k2);
+  bool restMeanHolds(const SampleIn& in, const DtCoeffs& dtc, T k2);
   void restStretchEnds();
   void monitorAcc(T east, T north, T gain);  ///< Ekf21NoiseMonitor::acc_ms (reportedCovariance)
   void monitorMag(T east, T north, T dt);    ///< Ekf21NoiseMonitor::mag_ms (reportedCovariance)
