@@ -156,7 +156,6 @@ const typename Ekf21<T>::DtCoeffs& Ekf21<T>::dtCoeffs(T dt) {
     c.rest_samples = std::max(T(1), T(p_.rest_time) / dt);
     c.r_acc = c_.acc_n2 / dt;
     c.r_mag = c_.mag_n2 / dt;
-    c.r_rest = c_.rest_n2 / dt;
   }
   return c;
 }
@@ -805,6 +804,8 @@ void Ekf21<T>::handleGap(SampleIn* in, std::uint32_t* flags) {
   for (int i = 0; i < 3; ++i) s_.P(i, i) = std::min(cap, s_.P(i, i) + unknown * unknown);
   r.lp_started = false;
   r.time = T(0);
+  r.block_time = T(0);
+  for (T& t : r.pending_time) t = T(0);
   s_.lp_acc_earth.setZero();
   s_.mag_gate.heading_off_time = T(0);
   s_.tilt_off_time = T(0);
@@ -1051,8 +1052,22 @@ bool Ekf21<T>::restMeanHolds(const SampleIn& in, const DtCoeffs& dtc, T k2) {
     r.snap_time = T(0);
   }
   const T ref_var = r.bias_ref_var + c_.gyr_rw2 * r.bias_ref_age;
+  // The recent mean is tested against the earlier rest combined with this stretch's mean up to a
+  // mark at least rest_time back (independent measurements of the bias, weighted by their
+  // variances): after a short initial window the stretch soon measures the bias better than the
+  // window did, and the start of a motion stands out against it. The whole stretch's mean is tested
+  // against the earlier rest alone, so that a stretch that is all slow turn cannot pass as its own
+  // reference.
+  Vec3T recent_ref = r.bias_ref;
+  T recent_ref_var = ref_var;
+  if (r.safe_n > T(0) && ref_var + r.gyr_var > T(0)) {
+    const T safe_var = r.gyr_var / r.safe_n;
+    const T w = ref_var / (ref_var + safe_var);
+    recent_ref += w * (r.safe_gyr - r.bias_ref);
+    recent_ref_var = ref_var * safe_var / (ref_var + safe_var);
+  }
   return (r.mean_gyr - r.bias_ref).squaredNorm() <= k2 * (r.gyr_var / r.mean_n + ref_var) &&
-         (r.recent_gyr - r.bias_ref).squaredNorm() <= k2 * (r.gyr_var / r.recent_n + ref_var);
+         (r.recent_gyr - recent_ref).squaredNorm() <= k2 * (r.gyr_var / r.recent_n + recent_ref_var);
 }
 
 // A still stretch ends. If it was a rest, its mean rate up to a rest_time before its end (where a
@@ -1069,6 +1084,9 @@ void Ekf21<T>::restStretchEnds() {
   r.acc_ref = r.lp_acc;
   r.mag_ref = r.lp_mag;
   r.mean_n = r.recent_n = r.snap_n = r.safe_n = r.snap_time = T(0);
+  r.block_angle.setZero();
+  r.block_time = T(0);
+  for (T& t : r.pending_time) t = T(0);  // the unconfirmed blocks are dropped
 }
 
 // Stage 7: rest detection (beyond the paper): still for rest_time → zero-rate update
@@ -1111,16 +1129,34 @@ void Ekf21<T>::restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   } else {
     still_now = still_now && dw.norm() < c_.rest_gyr;
   }
-  if (still_now) {
-    r.time += in.dt;
-  } else {
+  if (!still_now) {
     restStretchEnds();
+    return;
   }
-  if (r.time >= T(p_.rest_time)) {
+  r.time += in.dt;
+  if (r.time >= T(p_.rest_time)) *flags |= kFlagStill;
+  // The stretch is collected in blocks of rest_time / kRestBlocks; a block is used once the stretch
+  // has stayed still for another rest_time after it, so that the start of a slow motion, which the
+  // tests above see only after about rest_time, is dropped with the stretch instead of being taken
+  // for the bias. Updates thus begin after 1 + 1 / kRestBlocks rest_times of stillness.
+  r.block_angle += in.gyr * in.dt;
+  r.block_time += in.dt;
+  if (r.block_time < T(p_.rest_time) / T(kRestBlocks)) return;
+  if (r.pending_time[0] > T(0)) {
+    // the block's mean rate, y_g = x_g + v_g, with the variance of white noise averaged over it
     bool inflated = false;
-    measurementUpdate(in.gyr - s_.bias_gyr, nullptr, 0, 1, dtc.r_rest, &inflated, flags);
-    *flags |= kFlagStill;
+    measurementUpdate(r.pending_angle[0] / r.pending_time[0] - s_.bias_gyr, nullptr, 0, 1,
+                      c_.rest_n2 / r.pending_time[0], &inflated, flags);
+    *flags |= kFlagRestUpdate;
   }
+  for (int b = 0; b + 1 < kRestBlocks; ++b) {
+    r.pending_angle[b] = r.pending_angle[b + 1];
+    r.pending_time[b] = r.pending_time[b + 1];
+  }
+  r.pending_angle[kRestBlocks - 1] = r.block_angle;
+  r.pending_time[kRestBlocks - 1] = r.block_time;
+  r.block_angle.setZero();
+  r.block_time = T(0);
 }
 
 template <typename T>

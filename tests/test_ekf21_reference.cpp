@@ -13,8 +13,9 @@
 //    kFlagMagInflated; so is the low-pass of the specific force (acc_lowpass_tau) that forms the
 //    accelerometer measurement. The rest detection and magnetometer rejection are detection logic
 //    in step() (tuned separately); their decisions are taken from the fast path's flags
-//    (kFlagStill: the zero-rate update y_g = x_g + v_g is applied; kFlagMagDisturbed: no
-//    magnetometer update), and the numerics of every update they imply are reproduced densely.
+//    (kFlagRestUpdate: the zero-rate update y_g = x_g + v_g with the mean rate of the still block
+//    the fast path had pending; kFlagMagDisturbed: no magnetometer update), and the numerics of
+//    every update they imply are reproduced densely.
 //    Recordings with rests, a magnetic disturbance and shaking make sure each path is exercised.
 #include <gtest/gtest.h>
 
@@ -122,7 +123,10 @@ struct DenseEkf {
   // One sample, in the order of Ekf21::step(). `fast_flags` (the fast path's flags of this sample)
   // are used only for the rest-detection and magnetometer-rejection decisions, and only when
   // that logic is on.
-  Decisions step(const Vec3d& gyr, const Vec3d& acc, const Vec3d& mag, double dt, std::uint32_t fast_flags) {
+  // `rest_angle` / `rest_time` are the still block the fast path's zero-rate update uses when it
+  // flags kFlagRestUpdate (its pending block before the sample: ∫ raw rate dt, and its duration).
+  Decisions step(const Vec3d& gyr, const Vec3d& acc, const Vec3d& mag, double dt, std::uint32_t fast_flags,
+                 const Vec3d& rest_angle, double rest_time) {
     Decisions d;
     timeUpdate(gyr, dt);
     const double an = acc.norm();
@@ -153,11 +157,11 @@ struct DenseEkf {
       update(mag - (R.transpose() * mref + bm), H, p.mag_noise * p.mag_noise / dt, &d.mag_inflated);
       d.mag_applied = true;
     }
-    if (p.rest_detection && (fast_flags & kFlagStill)) {
+    if (p.rest_detection && (fast_flags & kFlagRestUpdate)) {
       Mat3x14 H = Mat3x14::Zero();
       H.block<3, 3>(0, 3).setIdentity();
       bool inflated;
-      update(gyr - bg, H, p.gyr_noise * p.gyr_noise / dt, &inflated);
+      update(rest_angle / rest_time - bg, H, p.gyr_noise * p.gyr_noise / rest_time, &inflated);
       d.rest_applied = true;
     }
     return d;
@@ -180,6 +184,8 @@ Comparison compare(const SimConfig& config, const Ekf21Params& params) {
   Comparison c;
   for (std::size_t i = 0; i < sim.imu.size(); ++i) {
     const SimSample& s = sim.imu[i];
+    const Vec3d rest_angle = fast.getState().rest.pending_angle[0];
+    const double rest_time = fast.getState().rest.pending_time[0];
     const std::uint32_t flags = fast.update(s.gyr_body, s.acc_body, s.mag_body, i == 0 ? 0.0 : dt);
     if (!started) {
       if (fast.getState().init_done) {
@@ -188,7 +194,8 @@ Comparison compare(const SimConfig& config, const Ekf21Params& params) {
       }
       continue;
     }
-    const DenseEkf::Decisions d = ref.step(s.gyr_body, s.acc_body, s.mag_body, dt, flags);
+    const DenseEkf::Decisions d =
+        ref.step(s.gyr_body, s.acc_body, s.mag_body, dt, flags, rest_angle, rest_time);
     c.reinitialised += (flags & kFlagReinitialised) ? 1 : 0;
     c.decision_mismatches += (d.acc_applied == bool(flags & kFlagAccSkipped)) ? 1 : 0;
     c.decision_mismatches += (d.acc_inflated != bool(flags & kFlagAccInflated)) ? 1 : 0;
@@ -275,8 +282,9 @@ TEST(Ekf21Reference, FullLogic) {
     total.mag_inflated += c.mag_inflated;
     total.mag_skipped += c.mag_skipped;
   }
-  // The gated paths of the fast update were exercised.
-  EXPECT_GT(total.rest_updates, 100);
+  // The gated paths of the fast update were exercised (a zero-rate update per rest_time / 2 of rest:
+  // 83 on these recordings).
+  EXPECT_GT(total.rest_updates, 50);
   EXPECT_GT(total.mag_skipped, 100);
 }
 

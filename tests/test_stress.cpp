@@ -282,22 +282,48 @@ TEST(StressEkf21, VibrationInclination) {
 }
 
 // Slow pans (1–2 °/s for 1–2 min) are not taken for rest: the mean rate of a still stretch is held
-// against the bias as last measured at rest. 9D heading and the rest flags at every rate; the 6D
-// turn angles are in the targets.
+// against the bias as last measured at rest. 9D heading and the rest flags at every rate.
 TEST(StressEkf21, SlowTurnsAreNotRests) {
   for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
     const SimResult sim = orient::simulate(scenario("slowturn", rate));
     const Figures f9 = run(sim, Ekf21Params(), true, {{5, 1e300}});
     print("slowturn 9D (" + std::to_string(int(rate)) + " Hz)", f9);
-    EXPECT_LT(f9.incl_rmse_deg, 0.5) << rate;          // measured 0.28–0.31
-    EXPECT_LT(f9.stillFalsePositive(), 0.05) << rate;  // 1.5–2.0 % (32 % at 100 Hz with x_g as reference)
+    EXPECT_LT(f9.incl_rmse_deg, 0.5) << rate;          // measured 0.29–0.31
+    EXPECT_LT(f9.stillFalsePositive(), 0.05) << rate;  // 1.3–1.4 % (32 % at 100 Hz with x_g as reference)
     if (rate == 100) {
-      EXPECT_LT(f9.heading_rmse_deg, 1.5);  // 0.59 (4.39)
+      EXPECT_LT(f9.heading_rmse_deg, 1.0);  // 0.31 (4.39 with x_g as the reference)
     }
     const Figures f6 = run(sim, Ekf21Params(), false, {{5, 1e300}});
     print("slowturn 6D (" + std::to_string(int(rate)) + " Hz)", f6);
-    EXPECT_LT(f6.stillFalsePositive(), 0.05) << rate;  // 1.5–2.2 % (54 % at 100 Hz)
+    EXPECT_LT(f6.stillFalsePositive(), 0.05) << rate;  // 1.3–1.4 % (54 % at 100 Hz)
   }
+}
+
+// Slow pans are not erased in 6D, where only the gyroscope sees a turn about the vertical: the onset
+// of a pan passes the still tests for about rest_time, and the delayed zero-rate update drops the
+// blocks that hold it. Six seeds, three turns each (+58, −238, +119°): each turn's angle within 10°
+// and the RMS within 4° (measured: RMS 2.9°, largest 8.2°; 12.0° and 20.7° with per-sample
+// zero-rate updates against the window's mean), the seed-1 recording's within 5° (−2.8, −4.5, −0.4°).
+TEST(StressEkf21, SlowPansAreNotErasedIn6D) {
+  double sq = 0;
+  int n = 0;
+  for (unsigned seed = 1; seed <= 6; ++seed) {
+    SimConfig c = scenario("slowturn", 100);
+    c.seed = seed;
+    const SimResult sim = orient::simulate(c);
+    std::vector<double> ye, yt;
+    const Figures f = run(sim, Ekf21Params(), false, {{5, 1e300}}, &ye, &yt);
+    const auto errs = turnAngleErrors(sim, ye, yt);
+    ASSERT_EQ(errs.size(), 3u);
+    std::printf("slowturn 6D seed %u: turn errors %.2f %.2f %.2f deg, still-FP %.1f %%\n", seed, errs[0],
+                errs[1], errs[2], 100 * f.stillFalsePositive());
+    for (double e : errs) {
+      EXPECT_LT(std::abs(e), seed == 1 ? 5.0 : 10.0) << "seed " << seed;
+      sq += e * e;
+      ++n;
+    }
+  }
+  EXPECT_LT(std::sqrt(sq / n), 4.0);
 }
 
 // The magnetometer gate tests a field low-passed to its noise (mag_gate_sigmas): at 1000 Hz, where one

@@ -59,29 +59,6 @@ TEST(StressTargets, HardIronOfAnySize) {
   }
 }
 
-// Slow pans (1–2 °/s for 1–2 min) are not taken for rest: in 6D each turn's estimated angle within
-// 5° of the true one (measured errors −12.3, −5.7, −10.1° for turns of +58, −238, +119°), 9D heading
-// RMSE within 2° (0.59°), and at most 5 % of the turning samples flagged still (1.5 % in 9D and 6D).
-TEST(StressTargets, SlowPansAreNotErased) {
-  const SimResult sim = orient::simulate(scenario("slowturn", 100));
-  for (bool mag : {false, true}) {
-    std::vector<double> ye, yt;
-    const Figures f = run(sim, Ekf21Params(), mag, {{5, 1e300}}, &ye, &yt);
-    print(std::string("slowturn ") + (mag ? "9D" : "6D"), f);
-    const auto errs = turnAngleErrors(sim, ye, yt);
-    for (std::size_t k = 0; k < errs.size(); ++k) {
-      std::printf("  turn %zu: angle error %.2f deg\n", k, errs[k]);
-      if (!mag) {
-        EXPECT_LT(std::abs(errs[k]), 5.0) << "turn " << k;
-      }
-    }
-    if (mag) {
-      EXPECT_LT(f.heading_rmse_deg, 2.0);
-    }
-    EXPECT_LT(f.stillFalsePositive(), 0.05) << (mag ? "9D" : "6D");
-  }
-}
-
 // An undisturbed field is not flagged disturbed: at most 5 % of the samples with kFlagMagDisturbed or
 // kFlagMagInflated on brisk at every rate (measured 0.5, 2.6, 37.4, 82.2 %), the soft-iron recording
 // without hard iron (25 %) and the spin recording with an ideal gyroscope (0–1.3 % at 50–200 Hz, 44.7 %

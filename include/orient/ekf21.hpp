@@ -31,7 +31,7 @@ struct GainTerm;  // src/ekf21_kernels.hpp
 /// Per-sample diagnostic flags (bit mask), also written as the CLI's `flags` column.
 enum Flag : std::uint32_t {
   kFlagInitialising = 1u << 0,  ///< no stationary initialisation yet (provisional estimate)
-  kFlagStill = 1u << 1,         ///< rest detected: zero-rate update applied
+  kFlagStill = 1u << 1,         ///< rest detected: still for rest_time (feeds the zero-rate update)
   kFlagMagDisturbed = 1u << 2,  ///< magnetometer update skipped: field norm or dip off the reference
   kFlagAccDisturbed = 1u << 3,  ///< external acceleration detected (acc update inflated or skipped)
   kFlagRejected =
@@ -45,6 +45,7 @@ enum Flag : std::uint32_t {
   kFlagMagInflated = 1u << 10,    ///< magnetometer innovation covariance inflated (second step)
   kFlagAccInflated = 1u << 11,    ///< accelerometer innovation covariance inflated (second step)
   kFlagUpdateSkipped = 1u << 12,  ///< an update skipped: its innovation covariance not positive definite
+  kFlagRestUpdate = 1u << 13,     ///< zero-rate update applied: the mean rate of a confirmed still block
 };
 
 /// The filter model Ekf21Params selects where a filter is created from them (evaluate.hpp, the CLI,
@@ -160,6 +161,9 @@ struct ORIENT_API Ekf21MagGate {
   bool mc_started = false;
 };
 
+/// Blocks per rest_time in the rest detector's delayed zero-rate update (Ekf21::restUpdate).
+inline constexpr int kRestBlocks = 2;
+
 /// Rest detection and the low-passed samples its tests (and the initial window's) use.
 template <typename T>
 struct ORIENT_API Ekf21RestDetector {
@@ -179,9 +183,14 @@ struct ORIENT_API Ekf21RestDetector {
   Vec3<T> snap_gyr = Vec3<T>::Zero(), safe_gyr = Vec3<T>::Zero();  ///< rad/s, mean_gyr set aside
   T snap_n = T(0), safe_n = T(0);  ///< samples in snap_gyr (last rest_time mark), safe_gyr (the one before)
   T snap_time = T(0);              ///< s since the last mark
-  Vec3<T> bias_ref = Vec3<T>::Zero();  ///< rad/s, the bias as last measured at rest (window or rest mean)
-  T bias_ref_var = T(0);               ///< rad²/s², variance of bias_ref per axis
-  T bias_ref_age = T(0);               ///< s since bias_ref was measured
+  Vec3<T> bias_ref = Vec3<T>::Zero();     ///< rad/s, the bias as last measured at rest (window or rest mean)
+  T bias_ref_var = T(0);                  ///< rad²/s², variance of bias_ref per axis
+  T bias_ref_age = T(0);                  ///< s since bias_ref was measured
+  Vec3<T> block_angle = Vec3<T>::Zero();  ///< rad, ∫ raw rate dt over the block being collected
+  T block_time = T(0);                    ///< s in block_angle
+  /// The complete blocks awaiting confirmation (oldest first): rad, ∫ raw rate dt, and s; time 0 = none
+  Vec3<T> pending_angle[kRestBlocks] = {Vec3<T>::Zero(), Vec3<T>::Zero()};
+  T pending_time[kRestBlocks] = {T(0), T(0)};
 };
 
 /// Running mean squares of the innovations that steer the orientation, for the reported covariance
@@ -419,7 +428,7 @@ class ORIENT_API Ekf21 {
   struct DtCoeffs {
     T dt = T(-1);                                       ///< the dt they were computed for (-1: none yet)
     T k_rest = T(0), k_acc_lp = T(0), k_mag_lp = T(0);  ///< dt / (τ + dt) of the three low-passes
-    T r_acc = T(0), r_mag = T(0), r_rest = T(0);        ///< N² / dt of the three measurement updates
+    T r_acc = T(0), r_mag = T(0);                       ///< N² / dt of the two measurement updates
     T k_acc_ms = T(0);       ///< dt / (acc_ms_tc + dt): gain of the accelerometer noise monitor
     T lp_var_factor = T(0);  ///< k / (2 − k), k = k_rest: variance of low-passed white noise over the raw one
     T rest_samples = T(1);  ///< rest_time / dt, at least 1: samples in the rest test's recent mean

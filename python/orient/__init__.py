@@ -41,6 +41,7 @@ from ._orient import (  # noqa: F401  (re-exported API)
     FLAG_MAG_INFLATED,
     FLAG_ACC_INFLATED,
     FLAG_UPDATE_SKIPPED,
+    FLAG_REST_UPDATE,
     exp_quat,
     log_quat,
     exp_rot,
@@ -86,6 +87,7 @@ FLAGS = {
     "mag_inflated": FLAG_MAG_INFLATED,
     "acc_inflated": FLAG_ACC_INFLATED,
     "update_skipped": FLAG_UPDATE_SKIPPED,
+    "rest_update": FLAG_REST_UPDATE,
 }
 
 

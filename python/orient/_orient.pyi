@@ -39,6 +39,7 @@ FLAG_ACC_SKIPPED: int
 FLAG_MAG_INFLATED: int
 FLAG_ACC_INFLATED: int
 FLAG_UPDATE_SKIPPED: int
+FLAG_REST_UPDATE: int
 
 class Ekf21State:
     """Opaque snapshot of an Ekf21 state (get_state() / set_state())."""
