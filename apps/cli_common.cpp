@@ -531,31 +531,39 @@ class CsvFileSource final : public SampleSource {
   double bytes_per_line_ = 0;
 };
 
-/// BROAD HDF5 trial (read whole: BROAD trials are a few MB).
+/// BROAD HDF5 trial, streamed in blocks of kBlock samples (BroadImuStream): memory does not grow
+/// with the recording.
 class Hdf5Source final : public SampleSource {
  public:
-  explicit Hdf5Source(const std::string& path) : samples_(readBroadImu(path)) {
+  explicit Hdf5Source(const std::string& path) : in_(path), block_(kBlock) {
     name_ = path;
     std::error_code ec;
     size_ = fs::file_size(path, ec);
     if (ec) size_ = 0;
   }
   bool nextRaw(ImuSample& s) override {
-    if (i_ >= samples_.size()) return false;
-    s = samples_[i_++];
+    if (at_ == got_) {
+      got_ = in_.read(block_);
+      at_ = 0;
+      if (got_ == 0) return false;
+    }
+    s = block_[at_++];
+    ++i_;
     return true;
   }
   std::size_t location() const override { return i_; }
   const char* locationKind() const override { return "sample"; }
   bool hasMag() const override { return !no_mag_; }
   double progress() const override {
-    return samples_.empty() ? 1.0 : static_cast<double>(i_) / static_cast<double>(samples_.size());
+    return in_.size() == 0 ? 1.0 : static_cast<double>(i_) / static_cast<double>(in_.size());
   }
   std::uint64_t sizeBytes() const override { return size_; }
 
  private:
-  std::vector<ImuSample> samples_;
-  std::size_t i_ = 0;
+  static constexpr std::size_t kBlock = 4096;
+  BroadImuStream in_;
+  std::vector<ImuSample> block_;
+  std::size_t at_ = 0, got_ = 0, i_ = 0;
   std::uint64_t size_ = 0;
 };
 

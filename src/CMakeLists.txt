@@ -39,9 +39,13 @@ configure_file(${PROJECT_SOURCE_DIR}/cmake/version.hpp.in ${PROJECT_BINARY_DIR}/
 target_include_directories(orient PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
                                          $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
                                          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# fmt (header-only: nothing of it exported or needed at run time): the shortest round-trip digits of
+# the CSV / JSON writers (src/io_writer.cpp).
+find_package(fmt REQUIRED)
 target_link_libraries(orient PUBLIC Eigen3::Eigen
                              PRIVATE $<BUILD_INTERFACE:orient_warnings> $<BUILD_INTERFACE:PkgConfig::FFTW3>
-                                     $<BUILD_INTERFACE:hdf5::hdf5> $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+                                     $<BUILD_INTERFACE:hdf5::hdf5> $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>
+                                     $<BUILD_INTERFACE:fmt::fmt-header-only>)
 if(ORIENT_SANITIZE OR ORIENT_FUZZ)
   target_link_libraries(orient PUBLIC $<BUILD_INTERFACE:orient_warnings>)
 endif()

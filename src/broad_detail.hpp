@@ -1,6 +1,8 @@
 // orient — internal: the in-process BROAD readers behind readBroad() / readBroadImu().
 #pragma once
 
+#include <cstddef>
+#include <memory>
 #include <string>
 
 #include "orient/broad.hpp"
@@ -9,6 +11,28 @@ namespace orient::detail {
 
 /// imu_gyr, imu_acc, imu_mag and sampling_rate only (opt_quat, opt_pos 0 rows, movement empty).
 [[nodiscard]] ORIENT_API BroadTrial readBroadImuPartInProcess(const std::string& path);
+
+/// imu_gyr, imu_acc, imu_mag and sampling_rate of a BROAD file in this process, opened (and checked
+/// as readBroadImuPartInProcess() checks them) once and then read in blocks of rows: what the reader
+/// process holds for a BroadImuStream. Not thread-safe (the serial HDF5 build).
+class BroadImuBlocks {
+ public:
+  /// Throws what readBroadImuPartInProcess() throws for the same file, except a failing read of the
+  /// data itself, which read() reports.
+  explicit BroadImuBlocks(const std::string& path);
+  ~BroadImuBlocks();
+  BroadImuBlocks(const BroadImuBlocks&) = delete;
+  BroadImuBlocks& operator=(const BroadImuBlocks&) = delete;
+  [[nodiscard]] std::size_t size() const noexcept;
+  [[nodiscard]] double samplingRate() const noexcept;
+  /// Rows [first, first + count) of each dataset, row-major (count × 3 doubles), into gyr, acc, mag.
+  /// Throws DataError naming the file.
+  void read(std::size_t first, std::size_t count, double* gyr, double* acc, double* mag) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 /// A reader run by readBroadInChild().
 using BroadReader = BroadTrial (*)(const std::string& path);

@@ -14,16 +14,20 @@
 // file cost 0.1 s per BROAD trial (docs/performance.md). It exits when the caller exits (end of
 // file on the socket) or after kIdleMs without a request.
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <csignal>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <map>
+#include <memory>
 #include <mutex>
 #include <new>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
+#include <vector>
 
 #include "broad_detail.hpp"
 #include "orient/broad.hpp"
@@ -69,13 +73,25 @@ struct Header {
   std::uint64_t file_bytes = 0;     // error: file name
   std::uint64_t message_bytes = 0;  // error: message
   double sampling_rate = 0.0;
+  std::uint64_t total_rows = 0;  // a block: rows of the whole file
 };
 static_assert(std::is_trivially_copyable_v<Header>);
 
-/// A request: which reader (a function address — valid in the reader, which is a fork of the
-/// caller) and the length of the path that follows.
+/// What a request asks for: a whole trial (by a reader function), rows of a stream, or the end of one.
+enum class Kind : std::uint64_t { kTrial = 0, kBlock = 1, kClose = 2 };
+
+/// Rows of imu_gyr / imu_acc / imu_mag at most in one block reply (3 × 1.5 MB of the memory file).
+constexpr std::uint64_t kMaxBlockRows = 65536;
+
+/// A request: its kind; for a trial, which reader (a function address — valid in the reader, which
+/// is a fork of the caller); for a block, the caller's stream and its rows (count 0: only open the
+/// file and reply its size); the length of the path that follows.
 struct Request {
+  Kind kind = Kind::kTrial;
   std::uintptr_t reader = 0;
+  std::uint64_t stream = 0;
+  std::uint64_t first = 0;
+  std::uint64_t count = 0;
   std::uint64_t path_bytes = 0;
 };
 
@@ -161,13 +177,14 @@ bool putError(MemWriter& w, Outcome outcome, const std::string& file, const std:
          w.put(&kEndMagic, sizeof kEndMagic);
 }
 
-/// Runs one request; returns the number of bytes written to the memory file (0: writing failed).
-std::uint64_t serve(int mem, const std::string& path, detail::BroadReader read) {
+/// Runs body(w) for a request on `path`, an exception it throws written as the reply instead;
+/// returns the number of bytes written to the memory file (0: writing failed).
+template <class Body>
+std::uint64_t guarded(int mem, const std::string& path, Body&& body) {
   MemWriter w(mem);
   bool ok = false;
   try {
-    const BroadTrial t = read(path);
-    ok = putTrial(w, t);
+    ok = body(w);
   } catch (const DataError& e) {
     ok = putError(w, Outcome::kDataError, e.file(), e.message());
   } catch (const IoError& e) {
@@ -182,6 +199,56 @@ std::uint64_t serve(int mem, const std::string& path, detail::BroadReader read) 
     ok = putError(w, Outcome::kOther, path, "unknown exception reading the file");
   }
   return ok ? w.bytes() : 0;
+}
+
+/// The files of the caller's streams, open in the reader process (a stream's first block request,
+/// or the first after a new reader was forked, opens it again by its path), and one block buffer.
+struct Streams {
+  std::map<std::uint64_t, std::unique_ptr<detail::BroadImuBlocks>> open;
+  std::vector<double> block;
+};
+
+std::uint64_t serveBlock(int mem, const std::string& path, const Request& req, Streams& st) {
+  return guarded(mem, path, [&](MemWriter& w) {
+    auto it = st.open.find(req.stream);
+    if (it == st.open.end())
+      it = st.open.emplace(req.stream, std::make_unique<detail::BroadImuBlocks>(path)).first;
+    const detail::BroadImuBlocks& b = *it->second;
+    const std::uint64_t n = b.size();
+    if (req.first > n || req.count > n - req.first || req.count > kMaxBlockRows)
+      throw DataError(path, "HDF5 reader process: rows beyond the file requested");
+    const auto rows = static_cast<std::size_t>(req.count);
+    st.block.resize(9 * rows);
+    b.read(static_cast<std::size_t>(req.first), rows, st.block.data(), st.block.data() + 3 * rows,
+           st.block.data() + 6 * rows);
+    Header h;
+    h.n_imu = req.count;
+    h.total_rows = n;
+    h.sampling_rate = b.samplingRate();
+    return w.put(&h, sizeof h) && w.put(st.block.data(), st.block.size() * sizeof(double)) &&
+           w.put(&kEndMagic, sizeof kEndMagic);
+  });
+}
+
+/// Runs one request; returns the number of bytes written to the memory file (0: writing failed).
+std::uint64_t serve(int mem, const std::string& path, const Request& req, Streams& st) {
+  switch (req.kind) {
+    case Kind::kTrial: {
+      // NOLINTNEXTLINE(performance-no-int-to-ptr): the address came from this same program image
+      const auto read = reinterpret_cast<detail::BroadReader>(req.reader);
+      return guarded(mem, path, [&](MemWriter& w) { return putTrial(w, read(path)); });
+    }
+    case Kind::kBlock:
+      return serveBlock(mem, path, req, st);
+    case Kind::kClose:
+      st.open.erase(req.stream);
+      if (st.open.empty()) std::vector<double>().swap(st.block);
+      return guarded(mem, path, [&](MemWriter& w) {
+        const Header h;
+        return w.put(&h, sizeof h) && w.put(&kEndMagic, sizeof kEndMagic);
+      });
+  }
+  return 0;
 }
 
 /// Closes every descriptor but stdin/stdout/stderr and the two the reader needs, so that a
@@ -218,6 +285,7 @@ void closeOtherFds(int a, int b) {
     ::dup2(null, 1);
     if (null > 2) ::close(null);
   }
+  Streams streams;
   for (;;) {
     pollfd p{sock, POLLIN, 0};
     const int r = ::poll(&p, 1, kIdleMs);
@@ -227,9 +295,7 @@ void closeOtherFds(int a, int b) {
     if (!recvAll(sock, &req, sizeof req) || req.path_bytes > (1U << 20)) ::_exit(kIdleExit);  // caller gone
     std::string path(static_cast<std::size_t>(req.path_bytes), '\0');
     if (!recvAll(sock, path.data(), path.size())) ::_exit(kIdleExit);
-    // NOLINTNEXTLINE(performance-no-int-to-ptr): the address came from this same program image
-    const auto read = reinterpret_cast<detail::BroadReader>(req.reader);
-    const std::uint64_t bytes = serve(mem, path, read);
+    const std::uint64_t bytes = serve(mem, path, req, streams);
     if (bytes == 0) ::_exit(kHandBackFailed);
     if (!sendAll(sock, &bytes, sizeof bytes)) ::_exit(kIdleExit);
   }
@@ -303,7 +369,8 @@ void readEnd(MemReader& r) {
   if (end != kEndMagic || !r.atEnd()) r.fail("its output is corrupt");
 }
 
-BroadTrial parse(MemReader& r) {
+/// The reply's header; the error it carries thrown as what the reader threw.
+Header parseHeader(MemReader& r) {
   Header h;
   r.read(&h, sizeof h);
   if (h.magic != kMagic) r.fail("its output is corrupt");
@@ -324,6 +391,11 @@ BroadTrial parse(MemReader& r) {
     }
     r.fail("its output is corrupt");
   }
+  return h;
+}
+
+BroadTrial parse(MemReader& r) {
+  const Header h = parseHeader(r);
   BroadTrial t;
   readMatrix<3>(r, t.imu_gyr, h.n_imu);
   readMatrix<3>(r, t.imu_acc, h.n_imu);
@@ -380,24 +452,76 @@ class ReaderProcess {
 
   BroadTrial read(const std::string& path, detail::BroadReader reader) {
     const std::lock_guard<std::mutex> lock(mutex_);
+    Request req;
+    req.kind = Kind::kTrial;
+    req.reader = reinterpret_cast<std::uintptr_t>(reader);
+    BroadTrial t;
+    if (!exchange(req, path, [&t](MemReader& r) { t = parse(r); }))
+      return reader(path);  // no memfd / socket / fork here: read in this process
+    return t;
+  }
+
+  /// Rows [first, first + count) of `path` for the caller's stream `stream` into out (9 × count
+  /// doubles: gyr, acc, mag, each count × 3); count 0 only opens the file. Sets the file's rows and
+  /// sampling rate. False when no reader process can be made (the caller reads in this process).
+  bool readBlock(std::uint64_t stream, const std::string& path, std::uint64_t first, std::uint64_t count,
+                 double* out, std::uint64_t& total_rows, double& rate) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    Request req;
+    req.kind = Kind::kBlock;
+    req.stream = stream;
+    req.first = first;
+    req.count = count;
+    return exchange(req, path, [&](MemReader& r) {
+      const Header h = parseHeader(r);
+      if (h.n_imu != count || !r.fits(count, 9 * sizeof(double))) r.fail("its output is truncated");
+      if (count > 0) r.read(out, count * 9 * sizeof(double));
+      readEnd(r);
+      total_rows = h.total_rows;
+      rate = h.sampling_rate;
+    });
+  }
+
+  /// The reader process closes the file of `stream` (if it is alive; failures are ignored).
+  void closeStream(std::uint64_t stream, const std::string& path) noexcept {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    int status = 0;
+    if (pid_ <= 0 || owner_ != ::getpid() || ::waitpid(pid_, &status, WNOHANG) == pid_) return;
+    Request req;
+    req.kind = Kind::kClose;
+    req.stream = stream;
+    try {
+      (void)exchange(req, path, [](MemReader& r) {
+        (void)parseHeader(r);
+        readEnd(r);
+      });
+    } catch (...) {  // a reader that failed here is replaced at the next request
+    }
+  }
+
+ private:
+  /// Sends `req` for `path` and hands the reply to parse(MemReader&); false when no reader process
+  /// can be made. Throws what the reader replied, or a DataError when it died serving the request.
+  /// The caller holds mutex_.
+  template <class Parse>
+  bool exchange(Request req, const std::string& path, Parse&& parse) {
     // A reader found dead before this request was sent (idle exit, or killed from outside) is
     // replaced and the request sent again; one that dies while serving it is the file's fault.
+    req.path_bytes = path.size();
     for (int attempt = 0; attempt < 2; ++attempt) {
-      if (!start()) return reader(path);  // no memfd / socket / fork here: read in this process
-      const Request req{reinterpret_cast<std::uintptr_t>(reader), path.size()};
+      if (!start()) return false;
       std::uint64_t bytes = 0;
       const bool sent = sendAll(sock_, &req, sizeof req) && sendAll(sock_, path.data(), path.size());
       if (sent && recvAll(sock_, &bytes, sizeof bytes)) {
         MemReader r(mem_, bytes, path);
-        BroadTrial t;
         try {
-          t = parse(r);
+          parse(r);
         } catch (...) {
           shrink(bytes);
           throw;
         }
         shrink(bytes);
-        return t;
+        return true;
       }
       const int status = reap();
       if (WIFEXITED(status) && WEXITSTATUS(status) == kIdleExit && attempt == 0) continue;
@@ -411,7 +535,6 @@ class ReaderProcess {
     throw DataError(path, "the HDF5 reader process exited before reading the file");
   }
 
- private:
   /// Ensures a live reader; false when none can be made.
   bool start() {
     // A fork of the process that started the reader must not talk to it (the other process
@@ -499,26 +622,110 @@ void detail::prepareBroadReader() { readerProcess().prepare(); }
 BroadTrial detail::readBroadInChild(const std::string& path, BroadReader read) {
   return readerProcess().read(path, read);
 }
+
+namespace {
+bool readBlockInChild(std::uint64_t stream, const std::string& path, std::uint64_t first, std::uint64_t count,
+                      double* out, std::uint64_t& total_rows, double& rate) {
+  return readerProcess().readBlock(stream, path, first, count, out, total_rows, rate);
+}
+void closeStreamInChild(std::uint64_t stream, const std::string& path) {
+  readerProcess().closeStream(stream, path);
+}
+}  // namespace
 #else
 BroadTrial detail::readBroadInChild(const std::string& path, BroadReader read) { return read(path); }
 int detail::broadReaderPid() { return -1; }
 void detail::prepareBroadReader() {}
+namespace {
+constexpr std::uint64_t kMaxBlockRows = 65536;
+bool readBlockInChild(std::uint64_t, const std::string&, std::uint64_t, std::uint64_t, double*,
+                      std::uint64_t&, double&) {
+  return false;
+}
+void closeStreamInChild(std::uint64_t, const std::string&) {}
+}  // namespace
 #endif
 
 BroadTrial readBroad(const std::string& path) { return detail::readBroadInChild(path, &readBroadInProcess); }
 
-std::vector<ImuSample> readBroadImu(const std::string& path) {
-  const BroadTrial tr = detail::readBroadInChild(path, &detail::readBroadImuPartInProcess);
-  const std::size_t n = tr.size();
-  std::vector<ImuSample> out(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto r = static_cast<Eigen::Index>(i);
+// ---- BroadImuStream: blocks of rows from the reader process into one reused buffer ----
+
+struct BroadImuStream::Impl {
+  std::string path;
+  std::uint64_t id = 0;
+  std::size_t n = 0, pos = 0;
+  double rate = 0.0;
+  std::unique_ptr<detail::BroadImuBlocks> local;  // read in this process (no reader process here)
+  std::vector<double> block;                      // gyr, acc, mag of one block (reused)
+
+  /// Rows [first, first + count) into block; the reader process, or this one when none can be made.
+  void fetch(std::size_t first, std::size_t count) {
+    block.resize(9 * count);
+    if (!local) {
+      std::uint64_t rows = 0;
+      double r = 0.0;
+      if (readBlockInChild(id, path, first, count, block.data(), rows, r)) {
+        if (rows != n || !(r == rate)) throw DataError(path, "the file changed while it was read");
+        return;
+      }
+      local = std::make_unique<detail::BroadImuBlocks>(path);
+      if (local->size() != n || !(local->samplingRate() == rate))
+        throw DataError(path, "the file changed while it was read");
+    }
+    local->read(first, count, block.data(), block.data() + 3 * count, block.data() + 6 * count);
+  }
+};
+
+BroadImuStream::BroadImuStream(const std::string& path) : impl_(std::make_unique<Impl>()) {
+  static std::atomic<std::uint64_t> next_id{1};
+  Impl& m = *impl_;
+  m.path = path;
+  m.id = next_id.fetch_add(1);
+  std::uint64_t rows = 0;
+  if (readBlockInChild(m.id, path, 0, 0, nullptr, rows, m.rate)) {
+    m.n = static_cast<std::size_t>(rows);
+    return;
+  }
+  m.local = std::make_unique<detail::BroadImuBlocks>(path);
+  m.n = m.local->size();
+  m.rate = m.local->samplingRate();
+}
+
+BroadImuStream::~BroadImuStream() {
+  if (impl_ && !impl_->local) closeStreamInChild(impl_->id, impl_->path);
+}
+
+std::size_t BroadImuStream::size() const noexcept { return impl_->n; }
+double BroadImuStream::samplingRate() const noexcept { return impl_->rate; }
+std::size_t BroadImuStream::position() const noexcept { return impl_->pos; }
+
+std::size_t BroadImuStream::read(std::span<ImuSample> out) {
+  Impl& m = *impl_;
+  const std::size_t count = std::min({out.size(), m.n - m.pos, static_cast<std::size_t>(kMaxBlockRows)});
+  if (count == 0) return 0;
+  m.fetch(m.pos, count);
+  const double* g = m.block.data();
+  const double* a = g + 3 * count;
+  const double* b = g + 6 * count;
+  for (std::size_t i = 0; i < count; ++i) {
     ImuSample& s = out[i];
-    s.t = static_cast<double>(i) / tr.sampling_rate;
-    s.gyr_body = tr.imu_gyr.row(r).transpose();
-    s.acc_body = tr.imu_acc.row(r).transpose();
-    s.mag_body = tr.imu_mag.row(r).transpose();
+    s.t = static_cast<double>(m.pos + i) / m.rate;
+    s.gyr_body = Vec3<double>(g[3 * i], g[3 * i + 1], g[3 * i + 2]);
+    s.acc_body = Vec3<double>(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
+    s.mag_body = Vec3<double>(b[3 * i], b[3 * i + 1], b[3 * i + 2]);
     s.has_mag = true;
+  }
+  m.pos += count;
+  return count;
+}
+
+std::vector<ImuSample> readBroadImu(const std::string& path) {
+  BroadImuStream in(path);
+  std::vector<ImuSample> out(in.size());
+  for (std::size_t at = 0; at < out.size();) {
+    const std::size_t got = in.read(std::span<ImuSample>(out).subspan(at));
+    if (got == 0) throw DataError(path, "fewer samples than the file declares");
+    at += got;
   }
   return out;
 }

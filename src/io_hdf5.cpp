@@ -1,11 +1,13 @@
 // orient — BROAD trial reader on the HDF5 C API (private dependency; nothing of HDF5 in the headers).
 #include <hdf5.h>
 
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <memory>
 #include <optional>
 
 #include "broad_detail.hpp"
@@ -92,6 +94,8 @@ class BroadFile {
     if (!file_.valid()) throw DataError(path, "cannot open as HDF5 (corrupt or unsupported file)");
   }
 
+  [[nodiscard]] const std::string& path() const noexcept { return path_; }
+
   [[nodiscard]] bool hasDataset(const char* name) const {
     return H5Lexists(file_.get(), name, H5P_DEFAULT) > 0 &&
            H5Oexists_by_name(file_.get(), name, H5P_DEFAULT) > 0;
@@ -117,6 +121,47 @@ class BroadFile {
     if (n > 0 && H5Dread(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, m.data()) < 0)
       throw DataError(path_, "cannot read dataset '" + std::string(name) + "' as float64");
     return m;
+  }
+
+  /// The dataset `name` of doubles with shape (n, 3), checked as readMatrix<3>() checks it, opened for
+  /// reading rows in blocks (readRows): its chunk cache holds one whole chunk (up to kMaxChunkCache), so
+  /// that a compressed chunk is inflated once, not once per block.
+  [[nodiscard]] Handle openRows(const char* name, std::size_t& n) const {
+    Handle ds = openDataset(name);
+    const std::vector<hsize_t> dims = datasetDims(ds, name);
+    std::string expected = "(";
+    expected.append(n == npos ? std::string("N") : std::to_string(n)).append(", 3)");
+    if (dims.size() != 2 || dims[1] != 3 || (n != npos && dims[0] != n))
+      throw DataError(path_, "dataset '" + std::string(name) + "' has shape " + shapeString(dims) +
+                                 ", expected " + expected);
+    checkNumeric(ds, name);
+    n = static_cast<std::size_t>(dims[0]);
+    checkStorage(ds, name, static_cast<hsize_t>(n) * 3);
+    Handle dcpl(H5Dget_create_plist(ds.get()), H5Pclose);
+    if (!dcpl.valid() || H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return ds;
+    hsize_t chunk[2] = {0, 0};
+    Handle t(H5Dget_type(ds.get()), H5Tclose);
+    if (H5Pget_chunk(dcpl.get(), 2, chunk) != 2 || !t.valid()) return ds;
+    const long double bytes = static_cast<long double>(chunk[0]) * static_cast<long double>(chunk[1]) *
+                              static_cast<long double>(H5Tget_size(t.get()));
+    if (bytes <= 1024.0L * 1024.0L || bytes > static_cast<long double>(kMaxChunkCache)) return ds;
+    Handle dapl(H5Pcreate(H5P_DATASET_ACCESS), H5Pclose);
+    if (!dapl.valid() || H5Pset_chunk_cache(dapl.get(), 521, static_cast<std::size_t>(bytes) + 4096, 1.0) < 0)
+      return ds;
+    Handle cached(H5Dopen2(file_.get(), name, dapl.get()), H5Dclose);
+    return cached.valid() ? std::move(cached) : std::move(ds);
+  }
+
+  /// Rows [first, first + count) of a dataset from openRows() as row-major doubles.
+  void readRows(const Handle& ds, const char* name, hsize_t first, hsize_t count, double* out) const {
+    Handle space(H5Dget_space(ds.get()), H5Sclose);
+    const hsize_t start[2] = {first, 0};
+    const hsize_t block[2] = {count, 3};
+    Handle mem(H5Screate_simple(2, block, nullptr), H5Sclose);
+    if (!space.valid() || !mem.valid() ||
+        H5Sselect_hyperslab(space.get(), H5S_SELECT_SET, start, nullptr, block, nullptr) < 0 ||
+        H5Dread(ds.get(), H5T_NATIVE_DOUBLE, mem.get(), space.get(), H5P_DEFAULT, out) < 0)
+      throw DataError(path_, "cannot read dataset '" + std::string(name) + "' as float64");
   }
 
   /// Dataset of booleans / small integers with shape (n,); values reported as 0/1.
@@ -214,6 +259,7 @@ class BroadFile {
   }
 
   static constexpr std::size_t npos = static_cast<std::size_t>(-1);
+  static constexpr std::size_t kMaxChunkCache = std::size_t{256} << 20;
 
  private:
   [[nodiscard]] Handle openDataset(const char* name) const {
@@ -337,6 +383,47 @@ BroadTrial readBroadInProcess(const std::string& path) {
   tr.sampling_rate = checkedRate(f.readDoubleAttr("sampling_rate"), path);
   tr.info = f.readStringAttr("info").value_or(std::string());
   return tr;
+}
+
+struct detail::BroadImuBlocks::Impl {
+  explicit Impl(const std::string& path) : file(path) {}
+  BroadFile file;
+  std::array<Handle, 3> sets;
+  std::size_t n = BroadFile::npos;
+  double rate = 0.0;
+};
+
+detail::BroadImuBlocks::BroadImuBlocks(const std::string& path) {
+  QuietHdf5 quiet;
+  auto m = std::make_unique<Impl>(path);
+  m->sets[0] = m->file.openRows("imu_gyr", m->n);
+  m->sets[1] = m->file.openRows("imu_acc", m->n);
+  m->sets[2] = m->file.openRows("imu_mag", m->n);
+  m->rate = checkedRate(m->file.readDoubleAttr("sampling_rate"), path);
+  impl_ = std::move(m);
+}
+
+detail::BroadImuBlocks::~BroadImuBlocks() {
+  if (!impl_) return;
+  QuietHdf5 quiet;
+  impl_.reset();
+}
+
+std::size_t detail::BroadImuBlocks::size() const noexcept { return impl_->n; }
+
+double detail::BroadImuBlocks::samplingRate() const noexcept { return impl_->rate; }
+
+void detail::BroadImuBlocks::read(std::size_t first, std::size_t count, double* gyr, double* acc,
+                                  double* mag) const {
+  if (count == 0) return;
+  Impl& m = *impl_;
+  if (first > m.n || count > m.n - first)
+    throw DataError(m.file.path(), "rows " + std::to_string(first) + ".." + std::to_string(first + count) +
+                                       " requested of " + std::to_string(m.n));
+  QuietHdf5 quiet;
+  const char* names[3] = {"imu_gyr", "imu_acc", "imu_mag"};
+  double* out[3] = {gyr, acc, mag};
+  for (std::size_t k = 0; k < 3; ++k) m.file.readRows(m.sets[k], names[k], first, count, out[k]);
 }
 
 BroadTrial detail::readBroadImuPartInProcess(const std::string& path) {

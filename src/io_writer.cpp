@@ -1,9 +1,12 @@
 // orient — CSV and JSON-lines row writers (std::to_chars, one stream write per row).
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <bit>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <ostream>
 
 #include "orient/writers.hpp"
@@ -147,6 +150,109 @@ char* fastGeneral(double v, int n, char* out) {
   return e >= -4 && e < n ? writeFixed(d, n, e, p) : writeScientific(d, n, e, p);
 }
 
+/// The two-digit strings "00".."99".
+constexpr char kDigitPairs[] =
+    "00010203040506070809101112131415161718192021222324252627282930313233343536373839404142434445464748495"
+    "05152535455565758596061626364656667686970717273747576777879808182838485868788899091929394959697989"
+    "9";
+
+constexpr std::uint64_t kPow10U[] = {1ULL,
+                                     10ULL,
+                                     100ULL,
+                                     1000ULL,
+                                     10000ULL,
+                                     100000ULL,
+                                     1000000ULL,
+                                     10000000ULL,
+                                     100000000ULL,
+                                     1000000000ULL,
+                                     10000000000ULL,
+                                     100000000000ULL,
+                                     1000000000000ULL,
+                                     10000000000000ULL,
+                                     100000000000000ULL,
+                                     1000000000000000ULL,
+                                     10000000000000000ULL,
+                                     100000000000000000ULL,
+                                     1000000000000000000ULL,
+                                     10000000000000000000ULL};
+
+/// The 8 decimal digits of v < 10^8 (leading zeros included), in order, as the bytes of a
+/// little-endian word: the two halves, their two-digit halves and their digits split lane by lane
+/// with multiplications by reciprocals (exact for these ranges), then '0' added to every byte.
+std::uint64_t eightDigits(std::uint32_t v) {
+  const std::uint64_t x = (v / 10000) | (static_cast<std::uint64_t>(v % 10000) << 32);
+  const std::uint64_t hundreds = ((x * 5243) >> 19) & 0x0000007F0000007FULL;  // n / 100 for n < 43699
+  const std::uint64_t y = hundreds | ((x - hundreds * 100) << 16);
+  const std::uint64_t tens = ((y * 103) >> 10) & 0x000F000F000F000FULL;  // n / 10 for n < 179
+  return (tens | ((y - tens * 10) << 8)) | 0x3030303030303030ULL;
+}
+
+/// The n decimal digits of m (0 < m < 10^17, n its number of digits) at d[0..n), with 8-byte
+/// stores: up to 7 bytes before d are overwritten too (with '0').
+void putDigits(std::uint64_t m, int n, char* d) {
+  const auto store = [](char* at, std::uint64_t w) { std::memcpy(at, &w, 8); };
+  if (m < 100000000) {
+    store(d + n - 8, eightDigits(static_cast<std::uint32_t>(m)));
+    return;
+  }
+  const std::uint64_t hi = m / 100000000;
+  store(d + n - 8, eightDigits(static_cast<std::uint32_t>(m % 100000000)));
+  store(d + n - 16, eightDigits(static_cast<std::uint32_t>(hi % 100000000)));
+  if (hi >= 100000000) d[0] = static_cast<char>('0' + hi / 100000000);  // n = 17
+}
+
+/// `v` (finite, not zero) exactly as std::to_chars(first, last, v) writes it: the shortest decimal that
+/// reads back as v, in fixed or scientific notation, whichever is shorter (fixed on a tie). The digits
+/// come from fmt's Dragonbox (the same shortest, nearest digits as the standard library's Ryu, at
+/// less than half the cost); tests/test_io.cpp checks the characters against std::to_chars. The 8
+/// bytes before `p` may be overwritten, and it needs room for 32 bytes. Little-endian hosts only.
+char* shortestRoundTrip(double v, char* p) {
+  const bool negative = std::signbit(v);
+  char* s = p + (negative ? 1 : 0);
+  const auto dec = fmt::detail::dragonbox::to_decimal(std::fabs(v));
+  const std::uint64_t m = dec.significand;
+  int n = (std::bit_width(m) * 1233) >> 12;  // floor(log10 2^bits) digits, or one more
+  n += m >= kPow10U[n] ? 1 : 0;
+  const int e = dec.exponent;   // v = m × 10^e
+  const int sci_e = e + n - 1;  // v = d.ddd × 10^sci_e
+  const int abs_e = sci_e < 0 ? -sci_e : sci_e;
+  const int sci_len = n + (n > 1 ? 1 : 0) + 2 + (abs_e >= 100 ? 3 : 2);
+  const int fixed_len = e >= 0 ? n + e : (sci_e >= 0 ? n + 1 : n + 1 - sci_e);
+  char* end = nullptr;
+  if (fixed_len <= sci_len) {  // (then e <= 5 and sci_e >= -4)
+    if (e >= 0) {              // an integer: the digits and e zeros
+      putDigits(m, n, s);
+      std::memset(s + n, '0', static_cast<std::size_t>(e));
+      end = s + n + e;
+    } else if (sci_e >= 0) {  // ddd.ddd: the integer digits moved one to the left
+      putDigits(m, n, s + 1);
+      for (int i = 0; i <= sci_e; ++i) s[i] = s[i + 1];
+      s[sci_e + 1] = '.';
+      end = s + n + 1;
+    } else {  // 0.000ddd
+      const int zeros = -sci_e - 1;
+      putDigits(m, n, s + 2 + zeros);
+      s[0] = '0';
+      s[1] = '.';
+      for (int i = 0; i < zeros; ++i) s[2 + i] = '0';
+      end = s + 2 + zeros + n;
+    }
+  } else {  // d.ddde±XX
+    putDigits(m, n, s + 1);
+    s[0] = s[1];
+    s[1] = '.';
+    end = n > 1 ? s + n + 1 : s + 1;
+    *end++ = 'e';
+    *end++ = sci_e < 0 ? '-' : '+';
+    if (abs_e >= 100) *end++ = static_cast<char>('0' + abs_e / 100);
+    std::memcpy(end, kDigitPairs + 2 * (abs_e % 100), 2);
+    end += 2;
+  }
+  if (negative) p[0] = '-';  // after the digits, whose stores may reach it
+  return end;
+}
+
 }  // namespace
 
 RowWriter::RowWriter(std::ostream& out, std::vector<std::string> columns, WriteOptions opts, std::string name)
@@ -176,6 +282,10 @@ void RowWriter::appendNumber(double v, std::size_t column) {
       return;
     }
     r = std::to_chars(tmp, tmp + sizeof tmp, v, std::chars_format::general, std::min(sig, 17));
+  } else if (std::endian::native == std::endian::little && opts_.precision < 0 && std::isfinite(v) &&
+             v != 0.0) {
+    buf_.append(tmp + 16, shortestRoundTrip(v, tmp + 16));
+    return;
   } else if (opts_.precision < 0 || !std::isfinite(v)) {
     r = std::to_chars(tmp, tmp + sizeof tmp, v);
   } else {

@@ -4,6 +4,8 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -59,5 +61,33 @@ struct ORIENT_API BroadTrial {
 /// Read only imu_gyr / imu_acc / imu_mag and sampling_rate of a BROAD file as samples with
 /// t = i / sampling_rate and has_mag = true. Same errors and the same child process as readBroad.
 [[nodiscard]] ORIENT_API std::vector<ImuSample> readBroadImu(const std::string& path);
+
+/// imu_gyr / imu_acc / imu_mag of a BROAD file read block by block, as readBroadImu() returns them
+/// (t = i / sampling_rate, has_mag = true), in memory bounded by one block whatever the recording's
+/// length. The HDF5 library runs in the same reader process as for readBroad() (a crash there is a
+/// DataError naming the file); each read() is one request to it, so streams in several threads
+/// take turns block by block.
+class ORIENT_API BroadImuStream {
+ public:
+  /// Opens and checks the file: the same errors as readBroadImu() (IoError, DataError naming the
+  /// file and the dataset), except that a failing read of the data comes from read().
+  explicit BroadImuStream(const std::string& path);
+  ~BroadImuStream();
+  BroadImuStream(const BroadImuStream&) = delete;
+  BroadImuStream& operator=(const BroadImuStream&) = delete;
+  /// Number of samples N of the file.
+  [[nodiscard]] std::size_t size() const noexcept;
+  /// [Hz]
+  [[nodiscard]] double samplingRate() const noexcept;
+  /// Samples returned so far.
+  [[nodiscard]] std::size_t position() const noexcept;
+  /// The next samples, at most out.size() (and at most 65,536 per call); returns how many, 0 at the
+  /// end. Throws DataError naming the file (a corrupt block, the reader process crashing).
+  std::size_t read(std::span<ImuSample> out);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 }  // namespace orient
