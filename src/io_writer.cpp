@@ -207,6 +207,8 @@ void putDigits(std::uint64_t m, int n, char* d) {
 /// come from fmt's Dragonbox (the same shortest, nearest digits as the standard library's Ryu, at
 /// less than half the cost); tests/test_io.cpp checks the characters against std::to_chars. The 8
 /// bytes before `p` may be overwritten, and it needs room for 32 bytes. Little-endian hosts only.
+/// Returns nullptr for an integer of 2^53 or more written in fixed notation, where std::to_chars
+/// writes the double's exact integer digits rather than the shortest digits and zeros.
 char* shortestRoundTrip(double v, char* p) {
   const bool negative = std::signbit(v);
   char* s = p + (negative ? 1 : 0);
@@ -222,6 +224,7 @@ char* shortestRoundTrip(double v, char* p) {
   char* end = nullptr;
   if (fixed_len <= sci_len) {  // (then e <= 5 and sci_e >= -4)
     if (e >= 0) {              // an integer: the digits and e zeros
+      if (e > 0 && std::fabs(v) >= 9007199254740992.0) return nullptr;
       putDigits(m, n, s);
       std::memset(s + n, '0', static_cast<std::size_t>(e));
       end = s + n + e;
@@ -284,8 +287,11 @@ void RowWriter::appendNumber(double v, std::size_t column) {
     r = std::to_chars(tmp, tmp + sizeof tmp, v, std::chars_format::general, std::min(sig, 17));
   } else if (std::endian::native == std::endian::little && opts_.precision < 0 && std::isfinite(v) &&
              v != 0.0) {
-    buf_.append(tmp + 16, shortestRoundTrip(v, tmp + 16));
-    return;
+    if (char* end = shortestRoundTrip(v, tmp + 16); end != nullptr) {
+      buf_.append(tmp + 16, end);
+      return;
+    }
+    r = std::to_chars(tmp, tmp + sizeof tmp, v);
   } else if (opts_.precision < 0 || !std::isfinite(v)) {
     r = std::to_chars(tmp, tmp + sizeof tmp, v);
   } else {

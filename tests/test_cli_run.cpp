@@ -371,6 +371,44 @@ TEST(CliRunHdf5, SelectedColumnsAndBroadInput) {
 
 // ---- inputs that are not regular files ----------------------------------------------------------------
 
+// HDF5 input is streamed block by block: a file whose imu_gyr is corrupt after the first blocks (one
+// gzip chunk overwritten) ends the run with the data error (exit 3) naming the file and the dataset,
+// and leaves no output behind (neither the named file nor its temporary), for CSV and HDF5 output.
+TEST(CliRunHdf5, CorruptDataMidStreamFailsNamingTheFileAndWritesNothing) {
+  if (std::system("/usr/bin/python3 -c 'import h5py' >/dev/null 2>&1") != 0)
+    GTEST_SKIP() << "/usr/bin/python3 with h5py not available";
+  const fs::path dir = tmpDir() / "corrupt_mid";
+  fs::create_directories(dir);
+  const fs::path in = dir / "mid.hdf5";
+  const std::string py =
+      "/usr/bin/python3 -c 'import h5py, numpy as np\n"
+      "n = 30000; t = np.arange(n) / 100.0; path = \"" +
+      in.string() +
+      "\"\n"
+      "f = h5py.File(path, \"w\")\n"
+      "kw = dict(chunks=(1000, 3), compression=\"gzip\")\n"
+      "f.create_dataset(\"imu_gyr\", data=np.c_[0.1 * np.sin(t), 0.05 * np.cos(t), 0 * t], **kw)\n"
+      "f.create_dataset(\"imu_acc\", data=np.c_[0 * t, 0 * t, 9.81 + 0 * t], **kw)\n"
+      "f.create_dataset(\"imu_mag\", data=np.c_[20 + 0 * t, 0 * t, -40 + 0 * t], **kw)\n"
+      "f.attrs[\"sampling_rate\"] = 100.0\n"
+      "info = f[\"imu_gyr\"].id.get_chunk_info(20); f.close()\n"
+      "with open(path, \"r+b\") as g:\n"
+      "  g.seek(info.byte_offset); g.write(bytes(range(256)) * (info.size // 256 + 1))\n"
+      "'";
+  ASSERT_EQ(std::system(py.c_str()), 0);
+  for (const char* name : {"out.csv", "out.h5"}) {
+    const fs::path out = dir / name;
+    const Result r = run("run " + q(in) + " -q -o " + q(out));
+    EXPECT_EQ(r.rc, 3) << r.err;
+    expectContains(r.err, "mid.hdf5");
+    expectContains(r.err, "imu_gyr");
+    EXPECT_FALSE(fs::exists(out)) << name;
+  }
+  std::size_t left = 0;
+  for (const auto& e : fs::directory_iterator(dir)) left += e.path().filename() != "mid.hdf5" ? 1 : 0;
+  EXPECT_EQ(left, 0u) << "a temporary output was left behind";
+}
+
 TEST(CliRunInput, ProcessSubstitutionAndFifoAreReadOnce) {
   Result r = run("run <(cat " + q(sim9()) + ") -q");
   ASSERT_EQ(r.rc, 0) << r.err;

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <bit>
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
@@ -11,6 +12,7 @@
 #include <limits>
 #include <numbers>
 #include <random>
+#include <span>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -613,6 +615,77 @@ TEST(IoWriter, RowSizeCheckedAndWriteFailureIsIoError) {
   }
 }
 
+// Exact output (the default) is written from Dragonbox digits by the writer's own layout code: every
+// value must come out exactly as std::to_chars writes it (shortest round trip, fixed or scientific,
+// whichever is shorter) — random bit patterns, decimal fractions, integers, powers of ten, the
+// magnitudes where fixed and scientific notation tie, subnormals and the extremes.
+TEST(IoWriter, ExactNumbersAreThoseOfStdToChars) {
+  std::vector<double> v = {1.0,
+                           -1.0,
+                           0.5,
+                           100000.0,
+                           1e5,
+                           123456.0,
+                           1e15,
+                           1e16,
+                           1e17,
+                           1e21,
+                           1e22,
+                           1e23,
+                           0.001,
+                           0.0001,
+                           0.00001,
+                           1.5e-5,
+                           9.999e-5,
+                           1e-4,
+                           12345678901234567.0,
+                           std::numeric_limits<double>::min(),
+                           std::numeric_limits<double>::max(),
+                           std::numeric_limits<double>::denorm_min(),
+                           -std::numeric_limits<double>::max(),
+                           std::numeric_limits<double>::epsilon(),
+                           0.1,
+                           0.2,
+                           0.30000000000000004};
+  for (int e = -30; e <= 30; ++e) {
+    for (const double m : {1.0, 1.5, 9.0, 9.99, 1.2345678901234567, 3.0, 7.25}) {
+      v.push_back(m * std::pow(10.0, e));
+      v.push_back(-m * std::pow(10.0, e));
+    }
+  }
+  std::mt19937_64 rng(11);
+  for (int i = 0; i < 200000; ++i) {
+    const double x = std::bit_cast<double>(rng());
+    if (std::isfinite(x) && x != 0.0) v.push_back(x);
+  }
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  for (int i = 0; i < 100000; ++i) v.push_back(unit(rng) * std::pow(10.0, static_cast<int>(rng() % 24) - 12));
+  for (int i = 0; i < 20000; ++i)
+    v.push_back(static_cast<double>(static_cast<std::int64_t>(rng() >> (rng() % 64))));
+  std::ostringstream out;
+  WriteOptions o;
+  o.write_header = false;
+  CsvEstimateWriter w(out, {"x"}, o);
+  std::string expected;
+  for (const double x : v) {
+    w.writeRow(std::array<double, 1>{x});
+    char buf[64];
+    const auto r = std::to_chars(buf, buf + sizeof buf, x);
+    expected.append(buf, r.ptr).push_back('\n');
+  }
+  const std::string got = out.str();
+  if (got == expected) return;
+  std::istringstream a(got), b(expected);
+  std::string la, lb;
+  int bad = 0;
+  while (std::getline(a, la) && std::getline(b, lb) && bad < 10)
+    if (la != lb) {
+      ADD_FAILURE() << "written " << la << ", std::to_chars " << lb;
+      ++bad;
+    }
+  FAIL() << "the exact output differs from std::to_chars";
+}
+
 namespace {
 /// stringbuf that counts flushes (sync calls).
 class CountingBuf : public std::stringbuf {
@@ -736,6 +809,108 @@ TEST(IoBroad, ChildProcessReaderMatchesInProcess) {
   const BroadTrial here = readBroadInProcess(b.string());
   EXPECT_EQ(imu[500].acc_body, here.imu_acc.row(500).transpose());
   fs::remove_all(d);
+}
+
+// BroadImuStream reads blocks through the reader process: bit for bit what readBroadImu() and the
+// in-process reader give, whatever the block sizes, for contiguous and gzip-chunked datasets (one
+// chunk larger than HDF5's default chunk cache, as in the BROAD files, and many small chunks).
+TEST(IoBroad, StreamMatchesTheWholeRead) {
+  if (!h5pyAvailable()) GTEST_SKIP() << "/usr/bin/python3 with h5py not available";
+  const fs::path d = tempDir();
+  const fs::path a = d / "stream_contiguous.hdf5", b = d / "stream_one_chunk.hdf5",
+                 c = d / "stream_chunks.hdf5";
+  const std::string py =
+      "/usr/bin/python3 -c 'import h5py, numpy as np\n"
+      "r = np.random.default_rng(3); n = 60001\n"
+      "for path, kw in ((\"" +
+      a.string() + "\", {}), (\"" + b.string() + "\", dict(chunks=(n, 3), compression=\"gzip\")), (\"" +
+      c.string() +
+      "\", dict(chunks=(1000, 3), compression=\"gzip\"))):\n"
+      "  f = h5py.File(path, \"w\")\n"
+      "  for k in (\"imu_gyr\", \"imu_acc\", \"imu_mag\"): f.create_dataset(k, data=r.normal(size=(n, 3)), "
+      "**kw)\n"
+      "  f[\"opt_quat\"] = np.zeros((n, 4)); f[\"movement\"] = np.zeros(n, bool)\n"
+      "  f.attrs[\"sampling_rate\"] = 285.714\n"
+      "  f.close()'";
+  ASSERT_EQ(std::system(py.c_str()), 0);
+  for (const fs::path& f : {a, b, c}) {
+    const BroadTrial here = readBroadInProcess(f.string());
+    const std::vector<ImuSample> whole = readBroadImu(f.string());
+    ASSERT_EQ(whole.size(), 60001u) << f;
+    BroadImuStream in(f.string());
+    ASSERT_EQ(in.size(), 60001u);
+    EXPECT_EQ(in.samplingRate(), 285.714);
+    std::vector<ImuSample> block(7777);
+    std::size_t at = 0, calls = 0;
+    for (std::size_t want = 1;; want = want * 3 + 1) {
+      const std::size_t got = in.read(std::span<ImuSample>(block).first(std::min(want, block.size())));
+      if (got == 0) break;
+      ++calls;
+      for (std::size_t i = 0; i < got; ++i, ++at) {
+        const auto r = static_cast<Eigen::Index>(at);
+        ASSERT_EQ(block[i].t, whole[at].t) << f << " sample " << at;
+        ASSERT_EQ(block[i].gyr_body, here.imu_gyr.row(r).transpose()) << f << " sample " << at;
+        ASSERT_EQ(block[i].acc_body, here.imu_acc.row(r).transpose()) << f << " sample " << at;
+        ASSERT_EQ(block[i].mag_body, here.imu_mag.row(r).transpose()) << f << " sample " << at;
+        ASSERT_EQ(block[i].mag_body, whole[at].mag_body);
+        ASSERT_TRUE(block[i].has_mag);
+      }
+    }
+    EXPECT_EQ(at, 60001u);
+    EXPECT_EQ(in.position(), 60001u);
+    EXPECT_GT(calls, 8u);
+    EXPECT_EQ(in.read(block), 0u);
+  }
+  // several streams at once take turns in the one reader process
+  const BroadTrial ta = readBroadInProcess(a.string()), tc = readBroadInProcess(c.string());
+  BroadImuStream s1(a.string()), s2(c.string());
+  std::vector<ImuSample> x(1000), y(1000);
+  for (int k = 0; k < 5; ++k) {
+    ASSERT_EQ(s1.read(x), 1000u);
+    ASSERT_EQ(s2.read(y), 1000u);
+    const Eigen::Index r = k * 1000 + 999;
+    EXPECT_EQ(x[999].acc_body, ta.imu_acc.row(r).transpose());
+    EXPECT_EQ(y[999].gyr_body, tc.imu_gyr.row(r).transpose());
+    EXPECT_EQ(y[500].t, static_cast<double>(k * 1000 + 500) / 285.714);
+  }
+}
+
+// A file whose data is corrupt in the middle (one gzip chunk of imu_acc overwritten) opens, streams
+// the blocks before it, then fails with a DataError naming the file and the dataset.
+TEST(IoBroad, StreamCorruptChunkIsAnErrorNamingTheFile) {
+  if (!h5pyAvailable()) GTEST_SKIP() << "/usr/bin/python3 with h5py not available";
+  const fs::path f = tempDir() / "stream_corrupt_chunk.hdf5";
+  const std::string py =
+      "/usr/bin/python3 -c 'import h5py, numpy as np\n"
+      "r = np.random.default_rng(5); n = 20000; path = \"" +
+      f.string() +
+      "\"\n"
+      "f = h5py.File(path, \"w\")\n"
+      "for k in (\"imu_gyr\", \"imu_acc\", \"imu_mag\"): f.create_dataset(k, data=r.normal(size=(n, 3)), "
+      "chunks=(1000, 3), compression=\"gzip\")\n"
+      "f.attrs[\"sampling_rate\"] = 100.0\n"
+      "info = f[\"imu_acc\"].id.get_chunk_info(12); f.close()\n"
+      "with open(path, \"r+b\") as g:\n"
+      "  g.seek(info.byte_offset); g.write(bytes(range(256)) * (info.size // 256 + 1))\n"
+      "'";
+  ASSERT_EQ(std::system(py.c_str()), 0);
+  BroadImuStream in(f.string());
+  ASSERT_EQ(in.size(), 20000u);
+  std::vector<ImuSample> block(1000);
+  std::size_t read = 0;
+  try {
+    for (;;) {
+      const std::size_t got = in.read(block);
+      ASSERT_GT(got, 0u) << "the corrupt chunk was not reported";
+      read += got;
+    }
+  } catch (const DataError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("stream_corrupt_chunk.hdf5"), std::string::npos) << what;
+    EXPECT_NE(what.find("imu_acc"), std::string::npos) << what;
+  }
+  EXPECT_EQ(read, 12000u);
+  EXPECT_THROW((void)readBroadImu(f.string()), DataError);
 }
 
 TEST(IoBroad, NotHdf5AndMissingFile) {
