@@ -148,8 +148,10 @@ class BroadFile {
     Handle dapl(H5Pcreate(H5P_DATASET_ACCESS), H5Pclose);
     if (!dapl.valid() || H5Pset_chunk_cache(dapl.get(), 521, static_cast<std::size_t>(bytes) + 4096, 1.0) < 0)
       return ds;
+    // (a dataset open twice is one object with the first open's cache: close it first)
+    ds.reset();
     Handle cached(H5Dopen2(file_.get(), name, dapl.get()), H5Dclose);
-    return cached.valid() ? std::move(cached) : std::move(ds);
+    return cached.valid() ? std::move(cached) : openDataset(name);
   }
 
   /// Rows [first, first + count) of a dataset from openRows() as row-major doubles.
