@@ -189,24 +189,32 @@ std::uint64_t eightDigits(std::uint32_t v) {
 }
 
 /// The n decimal digits of m (0 < m < 10^17, n its number of digits) at d[0..n), with 8-byte
-/// stores: up to 7 bytes before d are overwritten too (with '0').
+/// stores: the bytes d[n..16) are overwritten too, nothing before d.
 void putDigits(std::uint64_t m, int n, char* d) {
-  const auto store = [](char* at, std::uint64_t w) { std::memcpy(at, &w, 8); };
+  // the last k digits of an 8-digit word (its leading zeros shifted out), stored at `at`
+  const auto store = [](char* at, std::uint64_t word, int k) {
+    word >>= 8 * (8 - k);
+    std::memcpy(at, &word, 8);
+  };
   if (m < 100000000) {
-    store(d + n - 8, eightDigits(static_cast<std::uint32_t>(m)));
+    store(d, eightDigits(static_cast<std::uint32_t>(m)), n);
     return;
   }
-  const std::uint64_t hi = m / 100000000;
-  store(d + n - 8, eightDigits(static_cast<std::uint32_t>(m % 100000000)));
-  store(d + n - 16, eightDigits(static_cast<std::uint32_t>(hi % 100000000)));
-  if (hi >= 100000000) d[0] = static_cast<char>('0' + hi / 100000000);  // n = 17
+  const std::uint64_t hi = m / 100000000;  // n - 8 digits
+  if (hi >= 100000000) {                   // n = 17
+    *d++ = static_cast<char>('0' + hi / 100000000);
+    --n;
+  }
+  store(d, eightDigits(static_cast<std::uint32_t>(hi % 100000000)), n - 8);
+  store(d + n - 8, eightDigits(static_cast<std::uint32_t>(m % 100000000)), 8);
 }
 
 /// `v` (finite, not zero) exactly as std::to_chars(first, last, v) writes it: the shortest decimal that
 /// reads back as v, in fixed or scientific notation, whichever is shorter (fixed on a tie). The digits
 /// come from fmt's Dragonbox (the same shortest, nearest digits as the standard library's Ryu, at
-/// less than half the cost); tests/test_io.cpp checks the characters against std::to_chars. The 8
-/// bytes before `p` may be overwritten, and it needs room for 32 bytes. Little-endian hosts only.
+/// less than half the cost); tests/test_io.cpp checks the characters against std::to_chars. `p`
+/// needs room for 32 bytes (past the returned end they are scratch); nothing before it is touched.
+/// Little-endian hosts only.
 /// Returns nullptr for an integer of 2^53 or more written in fixed notation, where std::to_chars
 /// writes the double's exact integer digits rather than the shortest digits and zeros.
 char* shortestRoundTrip(double v, char* p) {
@@ -252,7 +260,7 @@ char* shortestRoundTrip(double v, char* p) {
     std::memcpy(end, kDigitPairs + 2 * (abs_e % 100), 2);
     end += 2;
   }
-  if (negative) p[0] = '-';  // after the digits, whose stores may reach it
+  if (negative) p[0] = '-';
   return end;
 }
 
@@ -275,38 +283,39 @@ void RowWriter::checkRow(std::span<const double> values) const {
                      std::to_string(columns_.size()) + " columns");
 }
 
-void RowWriter::appendNumber(double v, std::size_t column) {
-  char tmp[512];  // fixed notation of 1e308 with a large precision still fits
+char* RowWriter::putNumber(double v, std::size_t column, char* p) const {
+  char* const last = p + kNumberRoom;  // fixed notation of 1e308 with a large precision still fits
   std::to_chars_result r{};
   const int sig = column < opts_.significant_digits.size() ? opts_.significant_digits[column] : 0;
   if (sig > 0 && std::isfinite(v)) {
-    if (char* end = fastGeneral(v, sig, tmp); end != nullptr) {
-      buf_.append(tmp, end);
-      return;
-    }
-    r = std::to_chars(tmp, tmp + sizeof tmp, v, std::chars_format::general, std::min(sig, 17));
+    if (char* end = fastGeneral(v, sig, p); end != nullptr) return end;
+    r = std::to_chars(p, last, v, std::chars_format::general, std::min(sig, 17));
   } else if (std::endian::native == std::endian::little && opts_.precision < 0 && std::isfinite(v) &&
              v != 0.0) {
-    if (char* end = shortestRoundTrip(v, tmp + 16); end != nullptr) {
-      buf_.append(tmp + 16, end);
-      return;
-    }
-    r = std::to_chars(tmp, tmp + sizeof tmp, v);
+    if (char* end = shortestRoundTrip(v, p); end != nullptr) return end;
+    r = std::to_chars(p, last, v);
   } else if (opts_.precision < 0 || !std::isfinite(v)) {
-    r = std::to_chars(tmp, tmp + sizeof tmp, v);
+    r = std::to_chars(p, last, v);
   } else {
-    r = std::to_chars(tmp, tmp + sizeof tmp, v, std::chars_format::fixed, std::min(opts_.precision, 150));
+    r = std::to_chars(p, last, v, std::chars_format::fixed, std::min(opts_.precision, 150));
   }
-  if (r.ec != std::errc()) r = std::to_chars(tmp, tmp + sizeof tmp, v);  // cannot really happen
-  buf_.append(tmp, r.ptr);
+  if (r.ec != std::errc()) r = std::to_chars(p, last, v);  // cannot really happen
+  return r.ptr;
 }
 
-void RowWriter::emit() {
-  out_.write(buf_.data(), static_cast<std::streamsize>(buf_.size()));
+void RowWriter::appendNumber(double v, std::size_t column) {
+  char tmp[kNumberRoom];
+  buf_.append(tmp, putNumber(v, column, tmp));
+}
+
+void RowWriter::emit(const char* data, std::size_t size) {
+  out_.write(data, static_cast<std::streamsize>(size));
   if (opts_.flush_each_row) out_.flush();
   if (!out_) throw IoError(name_, "write failed");
   ++rows_;
 }
+
+void RowWriter::emit() { emit(buf_.data(), buf_.size()); }
 
 CsvEstimateWriter::CsvEstimateWriter(std::ostream& out, std::vector<std::string> columns, WriteOptions opts,
                                      std::string name)
@@ -326,13 +335,16 @@ CsvEstimateWriter::CsvEstimateWriter(std::ostream& out, std::vector<std::string>
 
 void CsvEstimateWriter::writeRow(std::span<const double> values) {
   checkRow(values);
-  buf_.clear();
+  // written in place: each number has kNumberRoom bytes ahead of it (the buffer is sized once)
+  if (row_.size() < values.size() * (kNumberRoom + 1) + 1) row_.resize(values.size() * (kNumberRoom + 1) + 1);
+  char* const start = row_.data();
+  char* p = start;
   for (std::size_t i = 0; i < values.size(); ++i) {
-    if (i > 0) buf_ += opts_.delimiter;
-    appendNumber(values[i], i);
+    if (i > 0) *p++ = opts_.delimiter;
+    p = putNumber(values[i], i, p);
   }
-  buf_ += '\n';
-  emit();
+  *p++ = '\n';
+  emit(start, static_cast<std::size_t>(p - start));
 }
 
 JsonLinesWriter::JsonLinesWriter(std::ostream& out, std::vector<std::string> columns, WriteOptions opts,

@@ -47,13 +47,20 @@ class ORIENT_API RowWriter {
   RowWriter(std::ostream& out, std::vector<std::string> columns, WriteOptions opts, std::string name);
   void checkRow(std::span<const double> values) const;
   void emit();  ///< write buf_ to the stream, count the row, flush if requested, check the stream
-  void appendNumber(double v, std::size_t column);
+  void emit(const char* data, std::size_t size);  ///< the same for data[0..size)
+  /// Room a number needs at putNumber()'s `p`.
+  static constexpr std::size_t kNumberRoom = 512;
+  /// Writes v as column `column` is written at p (room for kNumberRoom bytes; nothing before p is
+  /// touched) and returns the end.
+  char* putNumber(double v, std::size_t column, char* p) const;
+  void appendNumber(double v, std::size_t column);  ///< putNumber() onto buf_
 
   std::ostream& out_;
   std::vector<std::string> columns_;
   WriteOptions opts_;
   std::string name_;
   std::string buf_;
+  std::vector<char> row_;  ///< CSV: the row written in place
   std::size_t rows_ = 0;
 };
 
