@@ -5,10 +5,12 @@
 #include <bit>
 #include <charconv>
 #include <cmath>
+#include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <numbers>
 #include <random>
@@ -873,6 +875,68 @@ TEST(IoBroad, StreamMatchesTheWholeRead) {
     EXPECT_EQ(y[999].gyr_body, tc.imu_gyr.row(r).transpose());
     EXPECT_EQ(y[500].t, static_cast<double>(k * 1000 + 500) / 285.714);
   }
+}
+
+namespace {
+/// The processes whose parent is this one (on Linux: the HDF5 reader process), from /proc.
+std::vector<int> childProcesses() {
+  std::vector<int> pids;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator("/proc", ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.empty() || name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream f(e.path() / "stat");
+    std::string stat((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    const std::size_t close = stat.rfind(')');
+    if (close == std::string::npos) continue;
+    std::istringstream rest(stat.substr(close + 2));
+    char state = 0;
+    int ppid = 0;
+    rest >> state >> ppid;
+    if (ppid == static_cast<int>(::getpid()) && state != 'Z') pids.push_back(std::stoi(name));
+  }
+  return pids;
+}
+}  // namespace
+
+// The reader process ending between two blocks of a stream (killed here; in use: its idle exit while
+// the caller is held up) is not the file's fault: the next block forks a new reader, which opens the
+// file again by its path, and the stream goes on with the same samples.
+TEST(IoBroad, StreamSurvivesTheReaderEndingBetweenBlocks) {
+  if (!h5pyAvailable()) GTEST_SKIP() << "/usr/bin/python3 with h5py not available";
+  const fs::path f = tempDir() / "stream_reader_ends.hdf5";
+  const std::string py =
+      "/usr/bin/python3 -c 'import h5py, numpy as np\n"
+      "r = np.random.default_rng(9); f = h5py.File(\"" +
+      f.string() +
+      "\", \"w\")\n"
+      "for k in (\"imu_gyr\", \"imu_acc\", \"imu_mag\"): f[k] = r.normal(size=(5000, 3))\n"
+      "f[\"opt_quat\"] = np.zeros((5000, 4)); f[\"movement\"] = np.zeros(5000, bool)\n"
+      "f.attrs[\"sampling_rate\"] = 50.0\n"
+      "f.close()'";
+  ASSERT_EQ(std::system(py.c_str()), 0);
+  const BroadTrial here = readBroadInProcess(f.string());
+  BroadImuStream in(f.string());
+  std::vector<ImuSample> block(1000);
+  ASSERT_EQ(in.read(block), 1000u);
+  const std::vector<int> readers = childProcesses();
+#if defined(__linux__) && !defined(__SANITIZE_ADDRESS__)
+  ASSERT_EQ(readers.size(), 1u) << "expected the HDF5 reader process";
+#endif
+  for (const int pid : readers) ASSERT_EQ(::kill(pid, SIGKILL), 0);
+  for (int i = 0; i < 400 && !childProcesses().empty(); ++i) ::usleep(5000);
+  ASSERT_TRUE(childProcesses().empty());
+  std::size_t at = 1000;
+  for (std::size_t got = 0; (got = in.read(block)) > 0;) {
+    for (std::size_t i = 0; i < got; ++i, ++at) {
+      ASSERT_EQ(block[i].acc_body, here.imu_acc.row(static_cast<Eigen::Index>(at)).transpose()) << at;
+      ASSERT_EQ(block[i].t, static_cast<double>(at) / 50.0);
+    }
+  }
+  EXPECT_EQ(at, 5000u);
+#if defined(__linux__) && !defined(__SANITIZE_ADDRESS__)
+  EXPECT_EQ(childProcesses().size(), 1u) << "a new reader process";
+#endif
 }
 
 // A file whose data is corrupt in the middle (one gzip chunk of imu_acc overwritten) opens, streams
