@@ -4,10 +4,15 @@
 // segfaults inside H5Dopen2, before any check of ours can run (fuzz/README.md). No input check on
 // our side can prevent that, so the library call runs where a crash cannot take the caller down.
 //
-// How: the first read forks a reader process that serves one request at a time over a socket
-// pair: the caller sends (reader function, path); the reader runs it, writes the trial (or the
-// error it threw) into an anonymous memory file (memfd) shared with the caller and replies with
-// the byte count; the caller copies the arrays out with pread. When the reader dies instead (a
+// How: the first read forks a reader process that serves one request at a time over a socket pair:
+// the caller sends (reader function, path); the reader runs it, writes the trial (or the error it
+// threw) into an anonymous memory file (memfd) shared with the caller and replies with the byte
+// count; the caller copies the arrays out with pread. A BroadImuStream instead asks for one block
+// of rows at a time (stream id, path, first row, count): the reader keeps the stream's file open,
+// reads the rows with hyperslab selections into one reused buffer and writes them to the start of
+// the memory file, whose pages are then reused block after block, so that nothing grows with the
+// recording (a new reader, after one ended, opens the file again by its path); the stream's end
+// closes it. Streams of several threads take turns block by block. When the reader dies instead (a
 // signal, an abnormal exit), the caller reaps it, throws a DataError naming the file and forks a
 // new reader at the next read. The reader stays alive between reads, so its heap and the memory
 // file stay warm: on these VMs a first touch of a page costs about 12 µs, and a fresh process per

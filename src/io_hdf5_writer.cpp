@@ -2,6 +2,7 @@
 #include <hdf5.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <mutex>
@@ -81,6 +82,10 @@ struct Hdf5EstimateWriter::Impl {
 
   [[noreturn]] void fail(const std::string& what) const { throw IoError(name, "HDF5 output: " + what); }
 
+  /// Writes the buffered rows: a whole chunk (kChunkRows rows; the last one of the file padded with
+  /// zeros past the dataset's extent, never read) straight to the file with H5Dwrite_chunk on a
+  /// little-endian host, whose doubles and uint32 are the file's types: no copy through libhdf5's
+  /// chunk cache and no conversion. Elsewhere through H5Dwrite with a hyperslab.
   void flushBuffers() {
     if (buffered == 0) return;
     const std::lock_guard<std::mutex> lock(hdf5Lock());
@@ -90,6 +95,22 @@ struct Hdf5EstimateWriter::Impl {
       const int rank = w == 1 ? 1 : 2;
       const hsize_t new_size[2] = {on_disk + buffered, w};
       if (H5Dset_extent(s.id, new_size) < 0) fail("cannot extend dataset '" + s.spec.name + "'");
+      if constexpr (std::endian::native == std::endian::little) {
+        const hsize_t offset[2] = {on_disk, 0};
+        herr_t st = 0;
+        if (s.spec.integer) {
+          s.u32.resize(kChunkRows * w, 0u);
+          st = H5Dwrite_chunk(s.id, H5P_DEFAULT, 0, offset, s.u32.size() * sizeof(std::uint32_t),
+                              s.u32.data());
+        } else {
+          s.f64.resize(kChunkRows * w, 0.0);
+          st = H5Dwrite_chunk(s.id, H5P_DEFAULT, 0, offset, s.f64.size() * sizeof(double), s.f64.data());
+        }
+        if (st < 0) fail("write failed on dataset '" + s.spec.name + "' (disk full?)");
+        s.f64.clear();
+        s.u32.clear();
+        continue;
+      }
       const hid_t fspace = H5Dget_space(s.id);
       const hsize_t start[2] = {on_disk, 0};
       const hsize_t count[2] = {buffered, w};

@@ -59,7 +59,8 @@ struct ORIENT_API BroadTrial {
 [[nodiscard]] ORIENT_API BroadTrial readBroadInProcess(const std::string& path);
 
 /// Read only imu_gyr / imu_acc / imu_mag and sampling_rate of a BROAD file as samples with
-/// t = i / sampling_rate and has_mag = true. Same errors and the same child process as readBroad.
+/// t = i / sampling_rate and has_mag = true. Same errors and the same child process as readBroad;
+/// read block by block through a BroadImuStream (no whole copy of the arrays besides the samples).
 [[nodiscard]] ORIENT_API std::vector<ImuSample> readBroadImu(const std::string& path);
 
 /// imu_gyr / imu_acc / imu_mag of a BROAD file read block by block, as readBroadImu() returns them
