@@ -61,6 +61,14 @@ Mat3<T> refJacobian(const Mat3<T>& R, const Vec3<T>& r) {
   return H;
 }
 
+// The rest detector's blocks not yet used by the zero-rate update are dropped (the stretch ended).
+template <typename T>
+void dropRestBlocks(Ekf21RestDetector<T>& r) {
+  r.block_angle.setZero();
+  r.block_time = T(0);
+  for (T& t : r.pending_time) t = T(0);
+}
+
 // |α − β| > tol for two dip angles α, β ∈ [−π/2, π/2] given by their sines, without asin:
 // α − β ∈ [−π, π], so |α − β| > tol ⇔ cos(α − β) < cos(tol) (tol ∈ [0, π]), and
 // cos(α − β) = cos α cos β + sin α sin β with both cosines ≥ 0. cos(tol) below 0.5 rad (any
@@ -804,8 +812,7 @@ void Ekf21<T>::handleGap(SampleIn* in, std::uint32_t* flags) {
   for (int i = 0; i < 3; ++i) s_.P(i, i) = std::min(cap, s_.P(i, i) + unknown * unknown);
   r.lp_started = false;
   r.time = T(0);
-  r.block_time = T(0);
-  for (T& t : r.pending_time) t = T(0);
+  dropRestBlocks(r);
   s_.lp_acc_earth.setZero();
   s_.mag_gate.heading_off_time = T(0);
   s_.tilt_off_time = T(0);
@@ -1084,9 +1091,7 @@ void Ekf21<T>::restStretchEnds() {
   r.acc_ref = r.lp_acc;
   r.mag_ref = r.lp_mag;
   r.mean_n = r.recent_n = r.snap_n = r.safe_n = r.snap_time = T(0);
-  r.block_angle.setZero();
-  r.block_time = T(0);
-  for (T& t : r.pending_time) t = T(0);  // the unconfirmed blocks are dropped
+  dropRestBlocks(r);
 }
 
 // Stage 7: rest detection (beyond the paper): still for rest_time → zero-rate update

@@ -238,6 +238,27 @@ TEST(Ekf21Regression, LongGapKeepsBiasesAndHeading) {
   }
 }
 
+// A gap (dt > max_dt) inside a rest ends the stretch: the zero-rate update's block then in progress
+// is dropped whole, so the next block's mean rate is that of the samples after the gap only. A
+// noiseless still sensor with a constant gyroscope bias: every block's mean is the bias exactly.
+TEST(Ekf21Regression, GapInsideARestDropsTheBlockInProgress) {
+  const Vec3d bias(0.01, -0.02, 0.015), acc(0, 0, 9.81), mag(0, 20, -40);
+  Ekf21d f;
+  const double dt = 0.01;
+  int blocks_checked = 0;
+  for (int i = 0; i < 1200; ++i) {
+    const double step = i == 0 ? 0.0 : (i == 730 ? 1.5 : dt);  // the gap falls inside a block
+    f.update(bias, acc, mag, step);
+    const Ekf21RestDetector<double>& r = f.getState().rest;
+    const double t = r.pending_time[kRestBlocks - 1];
+    if (i > 730 && t > 0) {
+      EXPECT_LT((r.pending_angle[kRestBlocks - 1] / t - bias).norm(), 1e-12) << "sample " << i;
+      ++blocks_checked;
+    }
+  }
+  EXPECT_GT(blocks_checked, 0);
+}
+
 // A constant rotation of 0.05–0.15 rad/s during the first seconds is not a still window: its mean
 // rate is no plausible bias (and, 9D, the field turns). It once became the gyroscope bias (6D: the
 // heading error grew to 180°; 9D: x_g,z 0.06 rad/s wrong after 2 minutes).
