@@ -9,16 +9,13 @@
 
 namespace orient::detail {
 
-/// imu_gyr, imu_acc, imu_mag and sampling_rate only (opt_quat, opt_pos 0 rows, movement empty).
-[[nodiscard]] ORIENT_API BroadTrial readBroadImuPartInProcess(const std::string& path);
-
 /// imu_gyr, imu_acc, imu_mag and sampling_rate of a BROAD file in this process, opened (and checked
-/// as readBroadImuPartInProcess() checks them) once and then read in blocks of rows: what the reader
+/// as readBroadInProcess() checks them) once and then read in blocks of rows: what the reader
 /// process holds for a BroadImuStream. Not thread-safe (the serial HDF5 build).
 class BroadImuBlocks {
  public:
-  /// Throws what readBroadImuPartInProcess() throws for the same file, except a failing read of the
-  /// data itself, which read() reports.
+  /// Throws what readBroadInProcess() throws for those datasets of the same file, except a failing
+  /// read of the data itself, which read() reports.
   explicit BroadImuBlocks(const std::string& path);
   ~BroadImuBlocks();
   BroadImuBlocks(const BroadImuBlocks&) = delete;

@@ -52,6 +52,12 @@
 
 namespace orient {
 
+namespace {
+/// Rows of imu_gyr / imu_acc / imu_mag at most in one block (BroadImuStream::read; in the reader
+/// process, 3 × 1.5 MB of the memory file).
+constexpr std::uint64_t kMaxBlockRows = 65536;
+}  // namespace
+
 #if ORIENT_ISOLATED_HDF5
 namespace {
 
@@ -84,9 +90,6 @@ static_assert(std::is_trivially_copyable_v<Header>);
 
 /// What a request asks for: a whole trial (by a reader function), rows of a stream, or the end of one.
 enum class Kind : std::uint64_t { kTrial = 0, kBlock = 1, kClose = 2 };
-
-/// Rows of imu_gyr / imu_acc / imu_mag at most in one block reply (3 × 1.5 MB of the memory file).
-constexpr std::uint64_t kMaxBlockRows = 65536;
 
 /// A request: its kind; for a trial, which reader (a function address — valid in the reader, which
 /// is a fork of the caller); for a block, the caller's stream and its rows (count 0: only open the
@@ -642,7 +645,6 @@ BroadTrial detail::readBroadInChild(const std::string& path, BroadReader read) {
 int detail::broadReaderPid() { return -1; }
 void detail::prepareBroadReader() {}
 namespace {
-constexpr std::uint64_t kMaxBlockRows = 65536;
 bool readBlockInChild(std::uint64_t, const std::string&, std::uint64_t, std::uint64_t, double*,
                       std::uint64_t&, double&) {
   return false;

@@ -101,42 +101,40 @@ class BroadFile {
            H5Oexists_by_name(file_.get(), name, H5P_DEFAULT) > 0;
   }
 
-  /// Dataset of doubles with shape (n, cols) (n = npos: any, set on return). Returns row-major values.
-  template <int Cols>
-  Eigen::Matrix<double, Eigen::Dynamic, Cols, Eigen::RowMajor> readMatrix(const char* name,
-                                                                          std::size_t& n) const {
+  /// The dataset `name`, checked to hold doubles with shape (n, cols) (n = npos: any, set on return)
+  /// and storage for all of them.
+  [[nodiscard]] Handle openMatrix(const char* name, std::size_t& n, int cols) const {
     Handle ds = openDataset(name);
     const std::vector<hsize_t> dims = datasetDims(ds, name);
     // (built with append: operator+ chains trigger a false -Wrestrict in GCC 12's libstdc++)
     std::string expected = "(";
     expected.append(n == npos ? std::string("N") : std::to_string(n)).append(", ");
-    expected.append(std::to_string(Cols)).append(")");
-    if (dims.size() != 2 || dims[1] != static_cast<hsize_t>(Cols) || (n != npos && dims[0] != n))
+    expected.append(std::to_string(cols)).append(")");
+    if (dims.size() != 2 || dims[1] != static_cast<hsize_t>(cols) || (n != npos && dims[0] != n))
       throw DataError(path_, "dataset '" + std::string(name) + "' has shape " + shapeString(dims) +
                                  ", expected " + expected);
     checkNumeric(ds, name);
     n = static_cast<std::size_t>(dims[0]);
+    checkStorage(ds, name, static_cast<hsize_t>(n) * static_cast<hsize_t>(cols));
+    return ds;
+  }
+
+  /// Dataset of doubles with shape (n, cols) (n = npos: any, set on return). Returns row-major values.
+  template <int Cols>
+  Eigen::Matrix<double, Eigen::Dynamic, Cols, Eigen::RowMajor> readMatrix(const char* name,
+                                                                          std::size_t& n) const {
+    const Handle ds = openMatrix(name, n, Cols);
     Eigen::Matrix<double, Eigen::Dynamic, Cols, Eigen::RowMajor> m(static_cast<Eigen::Index>(n), Cols);
-    checkStorage(ds, name, static_cast<hsize_t>(n) * Cols);
     if (n > 0 && H5Dread(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, m.data()) < 0)
       throw DataError(path_, "cannot read dataset '" + std::string(name) + "' as float64");
     return m;
   }
 
-  /// The dataset `name` of doubles with shape (n, 3), checked as readMatrix<3>() checks it, opened for
+  /// The dataset `name` of doubles with shape (n, 3), checked by openMatrix(), opened for
   /// reading rows in blocks (readRows): its chunk cache holds one whole chunk (up to kMaxChunkCache), so
   /// that a compressed chunk is inflated once, not once per block.
   [[nodiscard]] Handle openRows(const char* name, std::size_t& n) const {
-    Handle ds = openDataset(name);
-    const std::vector<hsize_t> dims = datasetDims(ds, name);
-    std::string expected = "(";
-    expected.append(n == npos ? std::string("N") : std::to_string(n)).append(", 3)");
-    if (dims.size() != 2 || dims[1] != 3 || (n != npos && dims[0] != n))
-      throw DataError(path_, "dataset '" + std::string(name) + "' has shape " + shapeString(dims) +
-                                 ", expected " + expected);
-    checkNumeric(ds, name);
-    n = static_cast<std::size_t>(dims[0]);
-    checkStorage(ds, name, static_cast<hsize_t>(n) * 3);
+    Handle ds = openMatrix(name, n, 3);
     Handle dcpl(H5Dget_create_plist(ds.get()), H5Pclose);
     if (!dcpl.valid() || H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return ds;
     hsize_t chunk[2] = {0, 0};
@@ -426,20 +424,6 @@ void detail::BroadImuBlocks::read(std::size_t first, std::size_t count, double* 
   const char* names[3] = {"imu_gyr", "imu_acc", "imu_mag"};
   double* out[3] = {gyr, acc, mag};
   for (std::size_t k = 0; k < 3; ++k) m.file.readRows(m.sets[k], names[k], first, count, out[k]);
-}
-
-BroadTrial detail::readBroadImuPartInProcess(const std::string& path) {
-  QuietHdf5 quiet;
-  BroadFile f(path);
-  BroadTrial tr;
-  std::size_t n = BroadFile::npos;
-  tr.imu_gyr = f.readMatrix<3>("imu_gyr", n);
-  tr.imu_acc = f.readMatrix<3>("imu_acc", n);
-  tr.imu_mag = f.readMatrix<3>("imu_mag", n);
-  tr.opt_quat.resize(0, 4);
-  tr.opt_pos.resize(0, 3);
-  tr.sampling_rate = checkedRate(f.readDoubleAttr("sampling_rate"), path);
-  return tr;
 }
 
 }  // namespace orient
