@@ -7,3 +7,6 @@ target_compile_definitions(orient-bench PRIVATE ORIENT_SOURCE_DIR="${PROJECT_SOU
 # orient-filter-rate: filter-only samples/s on a recording in memory (the yardstick of bench/run_io.sh).
 add_executable(orient-filter-rate filter_rate.cpp)
 target_link_libraries(orient-filter-rate PRIVATE orient::orient orient_warnings)
+# orient-paper21-replay: Paper21 over a recorded CSV, for callgrind counts and output comparisons.
+add_executable(orient-paper21-replay paper21_replay.cpp)
+target_link_libraries(orient-paper21-replay PRIVATE orient::orient orient_warnings)

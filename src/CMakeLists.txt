@@ -27,6 +27,7 @@ add_library(orient SHARED
   report.cpp
   abi.cpp
   paper21.cpp
+  paper21_avx2.cpp
   ekf21_smoother.cpp
   # [sources: add new library sources above this line]
 )

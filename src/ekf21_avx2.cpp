@@ -282,108 +282,6 @@ ORIENT_AVX2 void timeCovariance(T* P, const T* A, const T* q) {
   P[13 * (kN + 1)] += q[4];
 }
 
-// A 21-row column of Paper21's covariance: double as 4·5 + 1 rows, float as 8 + 8 + 4 + 1.
-template <typename T>
-struct Col21;
-
-template <>
-struct Col21<double> {
-  __m256d v[5];
-  __m128d r;  // row 20 in the low lane
-  ORIENT_AVX2 static Col21 load(const double* p) {
-    Col21 c;
-    for (int k = 0; k < 5; ++k) c.v[k] = _mm256_loadu_pd(p + 4 * k);
-    c.r = _mm_load_sd(p + 20);
-    return c;
-  }
-  ORIENT_AVX2 void store(double* p) const {
-    for (int k = 0; k < 5; ++k) _mm256_storeu_pd(p + 4 * k, v[k]);
-    _mm_store_sd(p + 20, r);
-  }
-  ORIENT_AVX2 Col21 scaled(double s) const {
-    const __m256d m = _mm256_set1_pd(s);
-    Col21 c;
-    for (int k = 0; k < 5; ++k) c.v[k] = _mm256_mul_pd(v[k], m);
-    c.r = _mm_mul_sd(r, _mm256_castpd256_pd128(m));
-    return c;
-  }
-  ORIENT_AVX2 void fmadd(const Col21& x, double s) {
-    const __m256d m = _mm256_set1_pd(s);
-    for (int k = 0; k < 5; ++k) v[k] = _mm256_fmadd_pd(x.v[k], m, v[k]);
-    r = _mm_fmadd_sd(x.r, _mm256_castpd256_pd128(m), r);
-  }
-  ORIENT_AVX2 void fnmadd(const Col21& x, double s) {
-    const __m256d m = _mm256_set1_pd(s);
-    for (int k = 0; k < 5; ++k) v[k] = _mm256_fnmadd_pd(x.v[k], m, v[k]);
-    r = _mm_fnmadd_sd(x.r, _mm256_castpd256_pd128(m), r);
-  }
-};
-
-template <>
-struct Col21<float> {
-  __m256 a, b;
-  __m128 c;
-  __m128 r;  // row 20 in the low lane
-  ORIENT_AVX2 static Col21 load(const float* p) {
-    return {_mm256_loadu_ps(p), _mm256_loadu_ps(p + 8), _mm_loadu_ps(p + 16), _mm_load_ss(p + 20)};
-  }
-  ORIENT_AVX2 void store(float* p) const {
-    _mm256_storeu_ps(p, a);
-    _mm256_storeu_ps(p + 8, b);
-    _mm_storeu_ps(p + 16, c);
-    _mm_store_ss(p + 20, r);
-  }
-  ORIENT_AVX2 Col21 scaled(float s) const {
-    const __m256 m = _mm256_set1_ps(s);
-    const __m128 m4 = _mm256_castps256_ps128(m);
-    return {_mm256_mul_ps(a, m), _mm256_mul_ps(b, m), _mm_mul_ps(c, m4), _mm_mul_ss(r, m4)};
-  }
-  ORIENT_AVX2 void fmadd(const Col21& x, float s) {
-    const __m256 m = _mm256_set1_ps(s);
-    const __m128 m4 = _mm256_castps256_ps128(m);
-    a = _mm256_fmadd_ps(x.a, m, a);
-    b = _mm256_fmadd_ps(x.b, m, b);
-    c = _mm_fmadd_ps(x.c, m4, c);
-    r = _mm_fmadd_ss(x.r, m4, r);
-  }
-  ORIENT_AVX2 void fnmadd(const Col21& x, float s) {
-    const __m256 m = _mm256_set1_ps(s);
-    const __m128 m4 = _mm256_castps256_ps128(m);
-    a = _mm256_fnmadd_ps(x.a, m, a);
-    b = _mm256_fnmadd_ps(x.b, m, b);
-    c = _mm_fnmadd_ps(x.c, m4, c);
-    r = _mm_fnmadd_ss(x.r, m4, r);
-  }
-};
-
-template <typename T>
-ORIENT_AVX2 void correct21(T* P, const T* C, const T* L, const T* z, T* dx) {
-  constexpr int n = 21;
-  const Col21<T> m0 = Col21<T>::load(C).scaled(L[0]);
-  Col21<T> m1 = Col21<T>::load(C + n);
-  m1.fnmadd(m0, L[1]);
-  m1 = m1.scaled(L[2]);
-  Col21<T> m2 = Col21<T>::load(C + 2 * n);
-  m2.fnmadd(m0, L[3]);
-  m2.fnmadd(m1, L[4]);
-  m2 = m2.scaled(L[5]);
-  Col21<T> d = m0.scaled(z[0]);
-  d.fmadd(m1, z[1]);
-  d.fmadd(m2, z[2]);
-  d.store(dx);
-  alignas(32) T M[3][24];
-  m0.store(M[0]);
-  m1.store(M[1]);
-  m2.store(M[2]);
-  for (int j = 0; j < n; ++j) {
-    Col21<T> col = Col21<T>::load(P + n * j);
-    col.fnmadd(m0, M[0][j]);
-    col.fnmadd(m1, M[1][j]);
-    col.fnmadd(m2, M[2][j]);
-    col.store(P + n * j);
-  }
-}
-
 }  // namespace
 
 bool cpuHasAvx2Fma() {
@@ -405,12 +303,6 @@ ORIENT_AVX2_FN void correctAvx2(double* P, const double* C, const double* L, con
 }
 ORIENT_AVX2_FN void correctAvx2(float* P, const float* C, const float* L, const float* z, float* dx) {
   correct(P, C, L, z, dx);
-}
-ORIENT_AVX2_FN void correct21Avx2(double* P, const double* C, const double* L, const double* z, double* dx) {
-  correct21(P, C, L, z, dx);
-}
-ORIENT_AVX2_FN void correct21Avx2(float* P, const float* C, const float* L, const float* z, float* dx) {
-  correct21(P, C, L, z, dx);
 }
 ORIENT_AVX2_FN void timeCovarianceAvx2(double* P, const double* A, const double* q) {
   timeCovariance(P, A, q);

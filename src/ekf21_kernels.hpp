@@ -48,10 +48,6 @@ ORIENT_API void gainColumnsAvx2(const float* P, int bias_col, const GainTerm<flo
 // the same products in the same order.
 ORIENT_API void correctAvx2(double* P, const double* C, const double* L, const double* z, double* dx);
 ORIENT_API void correctAvx2(float* P, const float* C, const float* L, const float* z, float* dx);
-// correct21: the same for Paper21's 21×21 covariance (leading dimension 21; C 21×3, dx 21), with L
-// as for correct (its diagonal as reciprocals): M = C L⁻ᵀ, dx = M z, P ← P − M Mᵀ.
-ORIENT_API void correct21Avx2(double* P, const double* C, const double* L, const double* z, double* dx);
-ORIENT_API void correct21Avx2(float* P, const float* C, const float* L, const float* z, float* dx);
 // timeCovariance: P ← F P Fᵀ + G Q Gᵀ for random-walk biases (φ = 1), F = I except the block
 // A = ∂η'/∂x_g (3×3): with Mt = P(:, 0..2) + P(:, 3..5) Aᵀ, the η columns become Mt (rows 3..13,
 // mirrored into the η rows), the η,η block ½ (E + Eᵀ) with E = Mt(0..2, :) + A Mt(3..5, :), and

@@ -2,7 +2,6 @@
 // model as implemented and where it fills the paper's gaps.
 #include "orient/paper21.hpp"
 
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -10,6 +9,7 @@
 #include <string>
 
 #include "ekf21_kernels.hpp"
+#include "paper21_kernels.hpp"
 
 namespace orient {
 
@@ -32,6 +32,49 @@ void gaussMarkov(T lambda, T rw2, T dt, T* phi, T* q) {
     *phi = std::exp(-lambda * dt);
     *q = rw2 * (T(1) - (*phi) * (*phi)) / (T(2) * lambda);
   }
+}
+
+/// The AVX2+FMA kernels (src/paper21_kernels.hpp) in this process: the compact model's choice.
+bool useAvx2() {
+  static const bool avx2 = detail::ekfSimdPath() == detail::SimdPath::kAvx2Fma;
+  return avx2;
+}
+
+/// Lower Cholesky factor of the symmetric positive definite 3×3 S (its lower triangle), in the
+/// kernels' layout: l = [1/L00, L10, 1/L11, L20, L21, 1/L22]. The operations of Eigen's unblocked
+/// LLT in its order (a general LLT object costs ten times more at this size). False when a pivot
+/// is not positive (l then unspecified).
+template <typename T>
+bool cholesky3(const Mat3<T>& S, T* l) {
+  T x = S(0, 0);
+  if (x <= T(0)) return false;
+  const T d0 = std::sqrt(x);
+  const T l10 = S(1, 0) / d0;
+  const T l20 = S(2, 0) / d0;
+  x = S(1, 1) - l10 * l10;
+  if (x <= T(0)) return false;
+  const T d1 = std::sqrt(x);
+  const T l21 = (S(2, 1) - l20 * l10) / d1;
+  x = S(2, 2) - (l20 * l20 + l21 * l21);
+  if (x <= T(0)) return false;
+  const T d2 = std::sqrt(x);
+  l[0] = T(1) / d0;
+  l[1] = l10;
+  l[2] = T(1) / d1;
+  l[3] = l20;
+  l[4] = l21;
+  l[5] = T(1) / d2;
+  return true;
+}
+
+/// z = L⁻¹ ε (forward substitution) with l as cholesky3 gives it; εᵀ S⁻¹ ε = zᵀ z.
+template <typename T>
+Vec3<T> forwardSolve(const T* l, const Vec3<T>& eps) {
+  Vec3<T> z;
+  z(0) = eps(0) * l[0];
+  z(1) = (eps(1) - l[1] * z(0)) * l[2];
+  z(2) = (eps(2) - l[3] * z(0) - l[4] * z(1)) * l[5];
+  return z;
 }
 
 }  // namespace
@@ -253,6 +296,10 @@ void Paper21<T>::rotate(T dt) {
   // then the η rows, which by symmetry are Qᵀ except for the η,η block Q(η, :) + A Q(ω, :),
   // symmetrised.
   Mat21& P = s_.P;
+  if (useAvx2()) {
+    detail::rotate21Avx2(P.data(), A.data());
+    return;
+  }
   Mat213 Q = P.template middleCols<3>(kEta);
   for (int c = 0; c < 3; ++c)
     Q.col(c) += P.col(kRate) * A(c, 0) + P.col(kRate + 1) * A(c, 1) + P.col(kRate + 2) * A(c, 2);
@@ -271,28 +318,22 @@ T Paper21<T>::measurementUpdate(const Vec3T& eps, const Mat213& C, const Mat3<T>
                                 bool allow_inflation, bool* inflated) {
   Mat3<T> S = HPH;
   S.diagonal().array() += r_var;
-  Eigen::LLT<Mat3<T>> llt(S);
-  if (llt.info() != Eigen::Success) return T(0);
-  const T d2 = eps.dot(llt.solve(eps));
+  T l[6];
+  if (!cholesky3(S, l)) return T(0);
+  Vec3T z = forwardSolve(l, eps);
+  const T d2 = z.squaredNorm();
   *inflated = false;
   if (allow_inflation && d2 > c_.gate) {
     const T lambda = d2 / c_.gate;
     S.diagonal().array() += (lambda - T(1)) * r_var;
-    llt.compute(S);
+    if (!cholesky3(S, l)) return d2;  // not reached: S only grew
+    z = forwardSolve(l, eps);
     *inflated = true;
   }
   // Forward substitution with the 3×3 factor, column by column on the 21-vectors (Eigen's general
   // triangular solve and matrix product are built for large operands and cost several times more
   // at this size); the downdate P − M Mᵀ column by column, as three scaled 21-vectors each.
-  // L's diagonal as reciprocals (the kernels' layout, src/ekf21_kernels.hpp) and z = L⁻¹ ε.
-  const Mat3<T> L = llt.matrixL();
-  const T l[6] = {T(1) / L(0, 0), L(1, 0), T(1) / L(1, 1), L(2, 0), L(2, 1), T(1) / L(2, 2)};
-  Vec3T z;
-  z(0) = eps(0) * l[0];
-  z(1) = (eps(1) - l[1] * z(0)) * l[2];
-  z(2) = (eps(2) - l[3] * z(0) - l[4] * z(1)) * l[5];
-  static const bool avx2 = detail::ekfSimdPath() == detail::SimdPath::kAvx2Fma;
-  if (avx2) {
+  if (useAvx2()) {
     Vec21 dx;
     detail::correct21Avx2(s_.P.data(), C.data(), l, z.data(), dx.data());
     applyCorrection(dx);
@@ -377,7 +418,8 @@ void Paper21<T>::correctGyr(const Vec3T& gyr, T dt, bool saturated) {
   Mat3<T> HPH = C.template middleRows<3>(kRate) + C.template middleRows<3>(kBiasGyr);
   Mat3<T> S = HPH;
   S.diagonal().array() += r;
-  const T d2 = eps.dot(S.llt().solve(eps));
+  T l[6];
+  const T d2 = cholesky3(S, l) ? forwardSolve(l, eps).squaredNorm() : T(0);
   s_.nis_gyr = d2;
   if (p_.covariance_inflation && p21_.p21_rate_inflation && d2 > c_.gate) {
     // Second step, state side: the rate changed faster than the random walk of ω allows (a
@@ -398,14 +440,40 @@ namespace {
 
 /// C = P Hᵀ and H P Hᵀ for the accelerometer and magnetometer, whose H has the same three blocks:
 /// He on η (columns 0..2), Hs on a state (`state_col`, the linear acceleration or the field) and the
-/// identity on a bias (`bias_col`).
+/// identity on a bias (`bias_col`). Column by column on the 21-vectors: C(:, c) = P(:, bias_col + c)
+/// + Σ_k P(:, k) He(c, k) + Σ_k P(:, state_col + k) Hs(c, k), leaving out the columns of H that are
+/// zero (He's first two with Ekf21Params::mag_heading_only). Eigen's 21×3 by 3×3 product evaluates
+/// coefficient by coefficient and cost five times more.
 template <typename T>
 void crossCovariance(const Eigen::Matrix<T, 21, 21>& P, const Mat3<T>& He, int state_col, const Mat3<T>& Hs,
                      int bias_col, Eigen::Matrix<T, 21, 3>* C, Mat3<T>* HPH) {
-  *C = P.template middleCols<3>(0) * He.transpose() + P.template middleCols<3>(state_col) * Hs.transpose() +
-       P.template middleCols<3>(bias_col);
-  *HPH = He * C->template middleRows<3>(0) + Hs * C->template middleRows<3>(state_col) +
-         C->template middleRows<3>(bias_col);
+  detail::GainTerm<T> terms[6];
+  int n = 0;
+  const auto add = [&](int col, const Mat3<T>& H, int k) {
+    if (H.col(k).isZero(T(0))) return;
+    terms[n].col = col + k;
+    for (int c = 0; c < 3; ++c) terms[n].h[c] = H(c, k);
+    ++n;
+  };
+  for (int k = 0; k < 3; ++k) add(0, He, k);
+  for (int k = 0; k < 3; ++k) add(state_col, Hs, k);
+  if (useAvx2()) {
+    detail::gain21Avx2(P.data(), bias_col, terms, n, C->data());
+  } else {
+    for (int c = 0; c < 3; ++c) {
+      Eigen::Matrix<T, 21, 1> acc = P.col(bias_col + c);
+      for (int t = 0; t < n; ++t) acc += P.col(terms[t].col) * terms[t].h[c];
+      C->col(c) = acc;
+    }
+  }
+  // H P Hᵀ = H C: row r of H is the bias row plus the terms' coefficients h[r]
+  for (int c = 0; c < 3; ++c) {
+    for (int r = 0; r < 3; ++r) {
+      T v = (*C)(bias_col + r, c);
+      for (int t = 0; t < n; ++t) v += terms[t].h[r] * (*C)(terms[t].col, c);
+      (*HPH)(r, c) = v;
+    }
+  }
 }
 
 }  // namespace
@@ -452,9 +520,13 @@ std::uint32_t Paper21<T>::correctMag(const Vec3T& m, T dt) {
 
 template <typename T>
 bool Paper21<T>::diverged() const {
-  const Mat21& P = s_.P;
-  return !P.diagonal().allFinite() || (P.diagonal().array() < T(0)).any() ||
-         !s_.q_earth_body.coeffs().allFinite() || !allFinite(s_.rate) || !allFinite(s_.bias_gyr);
+  // !(d >= 0) is true for a negative and for a NaN diagonal; d == inf is caught separately
+  bool bad = false;
+  for (int i = 0; i < 21; ++i) {
+    const T d = s_.P(i, i);
+    bad |= !(d >= T(0)) | (d == std::numeric_limits<T>::infinity());
+  }
+  return bad || !s_.q_earth_body.coeffs().allFinite() || !allFinite(s_.rate) || !allFinite(s_.bias_gyr);
 }
 
 template <typename T>

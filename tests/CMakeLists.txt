@@ -80,6 +80,8 @@ if(TARGET orient_cli)
   add_dependencies(test_cli_newuser orient_cli)
 endif()
 orient_add_test(test_paper21 test_paper21.cpp)
+# the AVX2 kernels of Paper21 (internal header src/paper21_kernels.hpp)
+target_include_directories(test_paper21 PRIVATE ${PROJECT_SOURCE_DIR}/src)
 # Sensors at their own rates (library; with the CLI built, the CLI cases too).
 orient_add_test(test_multirate test_multirate.cpp)
 if(TARGET orient_cli)

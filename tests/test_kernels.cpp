@@ -129,45 +129,6 @@ TEST(Ekf21Kernels, CorrectIsTheFullSquaresFusedSequenceToTheLastBit) {
 }
 
 template <typename T>
-void checkCorrect21() {
-  // Paper21's 21×21 covariance through the same update (odd row count: the last row in a scalar lane).
-  using Mat21 = Eigen::Matrix<T, 21, 21>;
-  using Mat213 = Eigen::Matrix<T, 21, 3>;
-  std::mt19937 rng(9);
-  std::normal_distribution<double> n(0.0, 1.0);
-  std::uniform_real_distribution<double> u(0.5, 2.0), v(-1.0, 1.0);
-  for (int trial = 0; trial < 20; ++trial) {
-    Eigen::Matrix<double, 21, 21> A;
-    for (int i = 0; i < A.size(); ++i) A(i) = n(rng);
-    const Mat21 Pd = (A * A.transpose() + Eigen::Matrix<double, 21, 21>::Identity()).cast<T>();
-    const Mat21 P0 = T(0.5) * (Pd + Pd.transpose());
-    Mat213 C;
-    for (int i = 0; i < C.size(); ++i) C(i) = T(n(rng));
-    Eigen::Matrix<T, 3, 3> L;
-    L << T(u(rng)), 0, 0, T(v(rng)), T(u(rng)), 0, T(v(rng)), T(v(rng)), T(u(rng));
-    const Eigen::Matrix<T, 3, 1> z(T(v(rng)), T(v(rng)), T(v(rng)));
-    const Mat213 M = (L.template triangularView<Eigen::Lower>().solve(C.transpose())).transpose();
-    const Eigen::Matrix<T, 21, 1> dx_ref = M * z;
-    const Mat21 P_ref = P0 - M * M.transpose();
-    Mat21 P = P0;
-    Eigen::Matrix<T, 21, 1> dx;
-    const T l[6] = {T(1) / L(0, 0), L(1, 0), T(1) / L(1, 1), L(2, 0), L(2, 1), T(1) / L(2, 2)};
-    correct21Avx2(P.data(), C.data(), l, z.data(), dx.data());
-    const double scale = double(P0.cwiseAbs().maxCoeff());
-    EXPECT_LE(double((P - P_ref).cwiseAbs().maxCoeff()), tol<T>() * scale) << "trial " << trial;
-    EXPECT_LE(double((dx - dx_ref).cwiseAbs().maxCoeff()),
-              tol<T>() * (1.0 + double(dx_ref.cwiseAbs().maxCoeff())));
-    EXPECT_TRUE((P.array() == P.transpose().array()).all()) << "trial " << trial;
-  }
-}
-
-TEST(Ekf21Kernels, Correct21MatchesTheDenseFormulaAndStaysExactlySymmetric) {
-  REQUIRE_AVX2();
-  checkCorrect21<double>();
-  checkCorrect21<float>();
-}
-
-template <typename T>
 void checkGain() {
   std::mt19937 rng(11);
   std::normal_distribution<double> n(0.0, 1.0);

@@ -1,6 +1,7 @@
 // Paper21 (the full 21-state model): consistency (NEES) on recordings simulated with exactly the
 // filter's model, accuracy on the simulator's scenarios, the second step's effect, the API
-// (batch, float, initialisation, bad input) and that the per-sample update allocates nothing.
+// (batch, float, initialisation, bad input), that the per-sample update allocates nothing, and
+// the AVX2+FMA covariance kernels (src/paper21_avx2.cpp) against the dense formulas they evaluate.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -15,6 +16,7 @@
 #include "orient/paper21.hpp"
 #include "orient/params_io.hpp"
 #include "orient/simulate.hpp"
+#include "paper21_kernels.hpp"
 
 namespace {
 std::atomic<long> g_allocations{0};
@@ -471,3 +473,130 @@ TEST(Paper21Api, UpdateAllocatesNothing) {
   g_counting.store(false);
   EXPECT_EQ(g_allocations.load(), 0);
 }
+
+// ---- the AVX2+FMA kernels (run only where the CPU has them) --------------------------------------
+namespace {
+
+template <typename T>
+constexpr double tol() {
+  return sizeof(T) == 8 ? 1e-12 : 2e-4;
+}
+
+#define REQUIRE_AVX2()                                                                                     \
+  do {                                                                                                     \
+    if (!detail::cpuHasAvx2Fma()) GTEST_SKIP() << "this CPU has no AVX2+FMA: only the portable path runs"; \
+  } while (0)
+
+template <typename T>
+Eigen::Matrix<T, 21, 21> randomCovariance21(std::mt19937& rng) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::Matrix<double, 21, 21> A;
+  for (int i = 0; i < A.size(); ++i) A(i) = n(rng);
+  const Eigen::Matrix<T, 21, 21> Pd =
+      (A * A.transpose() + Eigen::Matrix<double, 21, 21>::Identity()).cast<T>();
+  return T(0.5) * (Pd + Pd.transpose());  // symmetric to the last bit
+}
+
+template <typename T>
+void checkCorrect21() {
+  // Paper21's 21×21 covariance through the same update (odd row count: the last row in a scalar lane).
+  using Mat21 = Eigen::Matrix<T, 21, 21>;
+  using Mat213 = Eigen::Matrix<T, 21, 3>;
+  std::mt19937 rng(9);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.5, 2.0), v(-1.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    Eigen::Matrix<double, 21, 21> A;
+    for (int i = 0; i < A.size(); ++i) A(i) = n(rng);
+    const Mat21 Pd = (A * A.transpose() + Eigen::Matrix<double, 21, 21>::Identity()).cast<T>();
+    const Mat21 P0 = T(0.5) * (Pd + Pd.transpose());
+    Mat213 C;
+    for (int i = 0; i < C.size(); ++i) C(i) = T(n(rng));
+    Eigen::Matrix<T, 3, 3> L;
+    L << T(u(rng)), 0, 0, T(v(rng)), T(u(rng)), 0, T(v(rng)), T(v(rng)), T(u(rng));
+    const Eigen::Matrix<T, 3, 1> z(T(v(rng)), T(v(rng)), T(v(rng)));
+    const Mat213 M = (L.template triangularView<Eigen::Lower>().solve(C.transpose())).transpose();
+    const Eigen::Matrix<T, 21, 1> dx_ref = M * z;
+    const Mat21 P_ref = P0 - M * M.transpose();
+    Mat21 P = P0;
+    Eigen::Matrix<T, 21, 1> dx;
+    const T l[6] = {T(1) / L(0, 0), L(1, 0), T(1) / L(1, 1), L(2, 0), L(2, 1), T(1) / L(2, 2)};
+    detail::correct21Avx2(P.data(), C.data(), l, z.data(), dx.data());
+    const double scale = double(P0.cwiseAbs().maxCoeff());
+    EXPECT_LE(double((P - P_ref).cwiseAbs().maxCoeff()), tol<T>() * scale) << "trial " << trial;
+    EXPECT_LE(double((dx - dx_ref).cwiseAbs().maxCoeff()),
+              tol<T>() * (1.0 + double(dx_ref.cwiseAbs().maxCoeff())));
+    EXPECT_TRUE((P.array() == P.transpose().array()).all()) << "trial " << trial;
+  }
+}
+
+TEST(Paper21Kernels, Correct21MatchesTheDenseFormulaAndStaysExactlySymmetric) {
+  REQUIRE_AVX2();
+  checkCorrect21<double>();
+  checkCorrect21<float>();
+}
+
+template <typename T>
+void checkGain21() {
+  std::mt19937 rng(13);
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (int trial = 0; trial < 24; ++trial) {
+    const Eigen::Matrix<T, 21, 21> P = randomCovariance21<T>(rng);
+    // H: the identity on a bias block and up to six more columns (η and a state block's)
+    const int bias_col = 6 * (1 + trial % 3);
+    const int cols[6] = {0, 1, 2, 9, 10, 11};
+    const int n_terms = trial % 7;
+    detail::GainTerm<T> terms[6];
+    Eigen::Matrix<T, 3, 21> H = Eigen::Matrix<T, 3, 21>::Zero();
+    H.template middleCols<3>(bias_col).setIdentity();
+    for (int t = 0; t < n_terms; ++t) {
+      terms[t].col = cols[t] + (trial % 2 == 0 ? 0 : 6);  // also the columns 15..17 next to the bias
+      for (int c = 0; c < 3; ++c) {
+        terms[t].h[c] = T(n(rng));
+        H(c, terms[t].col) += terms[t].h[c];
+      }
+    }
+    const Eigen::Matrix<T, 21, 3> C_ref = P * H.transpose();
+    Eigen::Matrix<T, 21, 3> C;
+    detail::gain21Avx2(P.data(), bias_col, terms, n_terms, C.data());
+    EXPECT_LE(double((C - C_ref).cwiseAbs().maxCoeff()), tol<T>() * double(P.cwiseAbs().maxCoeff()))
+        << "trial " << trial;
+  }
+}
+
+TEST(Paper21Kernels, Gain21MatchesPTimesHTransposed) {
+  REQUIRE_AVX2();
+  checkGain21<double>();
+  checkGain21<float>();
+}
+
+template <typename T>
+void checkRotate21() {
+  std::mt19937 rng(17);
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::Matrix<T, 21, 21> P0 = randomCovariance21<T>(rng);
+    Eigen::Matrix<T, 3, 3> A;
+    for (int i = 0; i < 9; ++i) A(i) = T(n(rng));
+    Eigen::Matrix<T, 21, 21> F = Eigen::Matrix<T, 21, 21>::Identity();
+    F.template block<3, 3>(0, 3) = A;
+    const Eigen::Matrix<T, 21, 21> P_ref = F * P0 * F.transpose();
+    Eigen::Matrix<T, 21, 21> P = P0;
+    detail::rotate21Avx2(P.data(), A.data());
+    EXPECT_LE(double((P - P_ref).cwiseAbs().maxCoeff()), 10 * tol<T>() * double(P_ref.cwiseAbs().maxCoeff()))
+        << "trial " << trial;
+    EXPECT_TRUE((P.array() == P.transpose().array()).all()) << "trial " << trial;
+    // everything outside the η rows and columns is untouched
+    EXPECT_TRUE(
+        (P.template bottomRightCorner<18, 18>().array() == P0.template bottomRightCorner<18, 18>().array())
+            .all());
+  }
+}
+
+TEST(Paper21Kernels, Rotate21MatchesDenseFPFtAndStaysExactlySymmetric) {
+  REQUIRE_AVX2();
+  checkRotate21<double>();
+  checkRotate21<float>();
+}
+
+}  // namespace
