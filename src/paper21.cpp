@@ -450,9 +450,11 @@ void crossCovariance(const Eigen::Matrix<T, 21, 21>& P, const Mat3<T>& He, int s
   detail::GainTerm<T> terms[6];
   int n = 0;
   const auto add = [&](int col, const Mat3<T>& H, int k) {
-    if (H.col(k).isZero(T(0))) return;
+    if (H(0, k) == T(0) && H(1, k) == T(0) && H(2, k) == T(0)) return;
     terms[n].col = col + k;
-    for (int c = 0; c < 3; ++c) terms[n].h[c] = H(c, k);
+    terms[n].h[0] = H(0, k);
+    terms[n].h[1] = H(1, k);
+    terms[n].h[2] = H(2, k);
     ++n;
   };
   for (int k = 0; k < 3; ++k) add(0, He, k);
@@ -466,14 +468,9 @@ void crossCovariance(const Eigen::Matrix<T, 21, 21>& P, const Mat3<T>& He, int s
       C->col(c) = acc;
     }
   }
-  // H P Hᵀ = H C: row r of H is the bias row plus the terms' coefficients h[r]
-  for (int c = 0; c < 3; ++c) {
-    for (int r = 0; r < 3; ++r) {
-      T v = (*C)(bias_col + r, c);
-      for (int t = 0; t < n; ++t) v += terms[t].h[r] * (*C)(terms[t].col, c);
-      (*HPH)(r, c) = v;
-    }
-  }
+  // H P Hᵀ = H C, the 3×3 blocks of H on the rows of C
+  *HPH = He.lazyProduct(C->template middleRows<3>(0)) + Hs.lazyProduct(C->template middleRows<3>(state_col)) +
+         C->template middleRows<3>(bias_col);
 }
 
 }  // namespace
@@ -520,13 +517,11 @@ std::uint32_t Paper21<T>::correctMag(const Vec3T& m, T dt) {
 
 template <typename T>
 bool Paper21<T>::diverged() const {
-  // !(d >= 0) is true for a negative and for a NaN diagonal; d == inf is caught separately
-  bool bad = false;
-  for (int i = 0; i < 21; ++i) {
-    const T d = s_.P(i, i);
-    bad |= !(d >= T(0)) | (d == std::numeric_limits<T>::infinity());
-  }
-  return bad || !s_.q_earth_body.coeffs().allFinite() || !allFinite(s_.rate) || !allFinite(s_.bias_gyr);
+  // 0 ≤ d ≤ max is false for a negative, an infinite and a NaN diagonal element
+  const T* p = s_.P.data();
+  int ok = 1;
+  for (int i = 0; i < 21; ++i) ok &= int(p[22 * i] >= T(0)) & int(p[22 * i] <= std::numeric_limits<T>::max());
+  return !ok || !s_.q_earth_body.coeffs().allFinite() || !allFinite(s_.rate) || !allFinite(s_.bias_gyr);
 }
 
 template <typename T>

@@ -149,7 +149,11 @@ ORIENT_AVX2 void correct21(T* P, const T* C, const T* l, const T* z, T* dx) {
     M[2][i] = m2;
     dx[i] = fmaScalar(m2, z[2], fmaScalar(m1, z[1], m0 * z[0]));
   }
-  // P ← P − M Mᵀ, column by column: P(:, j) −= M(:, 0) M(j, 0) + M(:, 1) M(j, 1) + M(:, 2) M(j, 2)
+  // P ← P − M Mᵀ, column by column: P(:, j) −= M(:, 0) M(j, 0) + M(:, 1) M(j, 1) + M(:, 2) M(j, 2).
+  // The rows after the full vectors (double: row 20; float: rows 16..20) are computed only in the
+  // columns from kQuadRow on and copied into the columns before it: P(i, j) = P(j, i), the value
+  // the vector pass of column i gives (the same products in the same order), so P stays symmetric
+  // to the last bit and row 20 costs a copy instead of three scalar updates per column.
   for (int j = 0; j < kN; ++j) {
     T* p = P + kN * j;
     const T s0 = M[0][j], s1 = M[1][j], s2 = M[2][j];
@@ -162,6 +166,7 @@ ORIENT_AVX2 void correct21(T* P, const T* C, const T* l, const T* z, T* dx) {
       v = L::fnmadd(L::load(M[2] + r), b2, v);
       L::store(p + r, v);
     }
+    if (j < kQuadRow<T>) continue;
     if constexpr (L::kQuad) {
       const int r = kQuadRow<T>;
       Q v = L::loadq(p + r);
@@ -173,6 +178,9 @@ ORIENT_AVX2 void correct21(T* P, const T* C, const T* l, const T* z, T* dx) {
     for (int i = kScalarRow<T>; i < kN; ++i) {
       p[i] = fnmaddScalar(M[2][i], s2, fnmaddScalar(M[1][i], s1, fnmaddScalar(M[0][i], s0, p[i])));
     }
+  }
+  for (int j = 0; j < kQuadRow<T>; ++j) {
+    for (int i = kQuadRow<T>; i < kN; ++i) P[kN * j + i] = P[kN * i + j];
   }
 }
 
