@@ -344,7 +344,14 @@ T Paper21<T>::measurementUpdate(const Vec3T& eps, const Mat213& C, const Mat3<T>
   M.col(1) = (C.col(1) - l[1] * M.col(0)) * l[2];
   M.col(2) = (C.col(2) - l[3] * M.col(0) - l[4] * M.col(1)) * l[5];
   applyCorrection(M.lazyProduct(z));
-  for (int j = 0; j < 21; ++j) s_.P.col(j) -= M.col(0) * M(j, 0) + M.col(1) * M(j, 1) + M.col(2) * M(j, 2);
+  // rows 0..19 of the columns 0..19 (ten packets of two), column 20 whole, and row 20 copied from
+  // it: (20, j) and (j, 20) subtract the same products, so P stays symmetric to the last bit
+  for (int j = 0; j < 20; ++j) {
+    s_.P.col(j).template head<20>() -=
+        (M.col(0) * M(j, 0) + M.col(1) * M(j, 1) + M.col(2) * M(j, 2)).template head<20>();
+  }
+  s_.P.col(20) -= M.col(0) * M(20, 0) + M.col(1) * M(20, 1) + M.col(2) * M(20, 2);
+  s_.P.row(20).template head<20>() = s_.P.col(20).template head<20>().transpose();
   return d2;
 }
 
