@@ -42,8 +42,8 @@ bool useAvx2() {
 
 /// Lower Cholesky factor of the symmetric positive definite 3×3 S (its lower triangle), in the
 /// kernels' layout: l = [1/L00, L10, 1/L11, L20, L21, 1/L22]. The operations of Eigen's unblocked
-/// LLT in its order (a general LLT object costs ten times more at this size). False when a pivot
-/// is not positive (l then unspecified).
+/// LLT in its order (an Eigen::LLT object and its solve took five times the instructions at this
+/// size). False when a pivot is not positive (l then unspecified).
 template <typename T>
 bool cholesky3(const Mat3<T>& S, T* l) {
   T x = S(0, 0);
@@ -449,8 +449,8 @@ namespace {
 /// He on η (columns 0..2), Hs on a state (`state_col`, the linear acceleration or the field) and the
 /// identity on a bias (`bias_col`). Column by column on the 21-vectors: C(:, c) = P(:, bias_col + c)
 /// + Σ_k P(:, k) He(c, k) + Σ_k P(:, state_col + k) Hs(c, k), leaving out the columns of H that are
-/// zero (He's first two with Ekf21Params::mag_heading_only). Eigen's 21×3 by 3×3 product evaluates
-/// coefficient by coefficient and cost five times more.
+/// zero (He's first two with Ekf21Params::mag_heading_only). Eigen's 21×3 by 3×3 products took
+/// 1.3 k instructions per call, this 0.6 k with AVX2 and 0.9 k on the portable path.
 template <typename T>
 void crossCovariance(const Eigen::Matrix<T, 21, 21>& P, const Mat3<T>& He, int state_col, const Mat3<T>& Hs,
                      int bias_col, Eigen::Matrix<T, 21, 3>* C, Mat3<T>* HPH) {
