@@ -997,6 +997,163 @@ void Ekf21<T>::correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
   if (inflated) *flags |= kFlagMagInflated;
 }
 
+// Stage 6b: the sphere fit. Over a block of mag_fit_time, the raw samples m are fitted with
+// |m − c|² = r², linear in θ = (c, k = r² − |c|²): |u|² = 2 c·u + k + e, u = m − origin. With the
+// block's means ū, ȳ of u and y = |u|², C = E[(u − ū)(u − ū)ᵀ] and d = E[(y − ȳ)(u − ū)], the
+// least-squares centre is c = ½ C⁻¹ d. A body-fixed offset (hard iron) is the same at every
+// orientation, an earth-fixed disturbance is not, so the fit tells the two apart where the gate
+// cannot. The fit measures z = (x_m = c, m_N = √(r² − m_U²), m_U = mean of up · (m − c)).
+// Its covariance treats the block as one measurement (its errors, soft iron and field gradients, are
+// correlated over the block, not white): cov θ = (4 |m_n|² δ² + s²) M⁻¹, with M = E[φ φᵀ],
+// φ = (2u, 1), δ = mag_norm_tolerance · |m_n| the accuracy of the sphere model (the gate's own) and
+// s² the block's residual variance, carried to z by its Jacobian, plus δ² on each component. A block
+// without rotation has a small C in some direction and measures nothing in it; a block at rest fits
+// a sphere of the noise's size, which is no earth field (kMinFitField).
+template <typename T>
+void Ekf21<T>::fitMag(const SampleIn& in, const Mat3<T>& R, std::uint32_t* flags) {
+  Ekf21MagFit<T>& f = s_.mag_fit;
+  const Vec3<double> m = in.mag.template cast<double>();
+  if (f.n == 0) f.origin = m;
+  const Vec3<double> u = m - f.origin;
+  const double y = u.squaredNorm();
+  const Vec3<double> up = R.row(2).transpose().template cast<double>();
+  f.s_u += u;
+  f.s_uu.noalias() += u * u.transpose();
+  f.s_yu += y * u;
+  f.s_y += y;
+  f.s_yy += y * y;
+  f.s_up += up;
+  f.s_up_m += up.dot(m);
+  f.n += 1;
+  f.time += in.dt_mag;
+  if (f.time < T(p_.mag_fit_time)) return;
+  const Ekf21MagFit<T> blk = f;
+  f.s_u.setZero();
+  f.s_uu.setZero();
+  f.s_yu.setZero();
+  f.s_y = f.s_yy = f.s_up_m = f.n = 0;
+  f.s_up.setZero();
+  f.time = T(0);
+  const double n = blk.n;
+  if (n < 10) return;
+  const Vec3<double> ub = blk.s_u / n;
+  const double yb = blk.s_y / n;
+  const Mat3<double> C = blk.s_uu / n - ub * ub.transpose();
+  const Vec3<double> d = blk.s_yu / n - yb * ub;
+  const Eigen::LLT<Mat3<double>> llt(C);
+  if (llt.info() != Eigen::Success) return;
+  const Vec3<double> c = 0.5 * llt.solve(d);
+  const double s2 = (blk.s_yy / n - yb * yb) - 2 * c.dot(d);
+  const double r2 = yb - 2 * c.dot(ub) + c.squaredNorm();
+  if (!(s2 > 0) || !(r2 > 0) || !std::isfinite(s2)) return;
+  const double r = std::sqrt(r2);
+  // A sphere whose radius is no geomagnetic field (a block at rest fits a sphere of the noise's
+  // size around one sample) measures nothing.
+  if (r < kMinFitField || r > kMaxFitField) return;
+  const Vec3<double> centre = blk.origin + c;
+  const double m_up = (blk.s_up_m - blk.s_up.dot(centre)) / n;
+  if (!(m_up * m_up < r2)) return;
+  // Covariance of θ = (c, k): the residual variance over M = E[φ φᵀ], φ = (2u, 1), with the block
+  // one independent measurement of a sphere known to δ = mag_norm_tolerance · |m_n| (|u|² off by
+  // 2 |m_n| δ; the expected radius, not the fitted one: a short arc fits a smaller sphere better).
+  const double r_ref = s_.mag_ref_earth.template cast<double>().norm();
+  const double delta = p_.mag_norm_tolerance * r_ref;
+  Eigen::Matrix4d M;
+  M.template topLeftCorner<3, 3>() = 4.0 / n * blk.s_uu;
+  M.template topRightCorner<3, 1>() = 2.0 / n * blk.s_u;
+  M.template bottomLeftCorner<1, 3>() = 2.0 / n * blk.s_u.transpose();
+  M(3, 3) = 1;
+  const Eigen::LLT<Eigen::Matrix4d> lm(M);
+  if (lm.info() != Eigen::Success) return;
+  const Eigen::Matrix4d cov_theta =
+      (4 * r_ref * r_ref * delta * delta + s2) * lm.solve(Eigen::Matrix4d::Identity());
+  // z = (centre, m_N, m_U) as functions of θ: r = √(k + |c|²), m_U = mean(up) · (origin + c) off the
+  // mean of up · m, m_N = √(r² − m_U²).
+  const double m_n = std::sqrt(r2 - m_up * m_up);
+  const Vec3<double> up_mean = blk.s_up / n;
+  Eigen::Matrix<double, 5, 4> J = Eigen::Matrix<double, 5, 4>::Zero();
+  J.template topLeftCorner<3, 3>().setIdentity();
+  Eigen::RowVector4d j_r, j_u;
+  j_r << c.transpose() / r, 0.5 / r;
+  j_u << -up_mean.transpose(), 0.0;
+  J.row(4) = j_u;
+  J.row(3) = (r * j_r - m_up * j_u) / m_n;
+  // (five functions of four parameters: each also known to δ on its own, the mean field of the block
+  // being no exact sphere either)
+  Eigen::Matrix<double, 5, 5> Rz = J * cov_theta * J.transpose();
+  for (int k = 0; k < 5; ++k) Rz(k, k) += delta * delta;
+  Eigen::Matrix<double, 5, 1> nu;
+  nu.template head<3>() = centre - s_.bias_mag.template cast<double>();
+  // A reference given in the parameters (dip_deg, field_norm) is not measured.
+  const bool ref_given = std::isfinite(p_.dip_deg) && std::isfinite(p_.field_norm);
+  nu(3) = ref_given ? 0.0 : m_n - double(s_.mag_ref_earth(1));
+  nu(4) = ref_given ? 0.0 : m_up - double(s_.mag_ref_earth(2));
+  if (ref_given) {
+    Rz.template bottomRows<2>().setZero();
+    Rz.template rightCols<2>().setZero();
+    Rz(3, 3) = Rz(4, 4) = 1e12;
+  }
+  Eigen::Matrix<double, 14, 14> P = s_.P.template cast<double>();
+  Eigen::Matrix<double, 5, 5> S = P.template block<5, 5>(9, 9) + Rz;
+  Eigen::LLT<Eigen::Matrix<double, 5, 5>> ls(S);
+  if (ls.info() != Eigen::Success) return;
+  const double d2 = nu.dot(ls.solve(nu));
+  // A block that contradicts the state (d² beyond χ²₅'s 99 % quantile) is held: either the block
+  // is no sphere (a disturbance, a change of the hard iron inside it) or the state is wrong. The
+  // next block decides: if it contradicts the state too and agrees with the held one, the two are
+  // combined and the state's prior (x_m, m_n and their correlations) is widened until their
+  // distance is the expected one (d² = 5); otherwise the held block is dropped.
+  constexpr double kChi2Quantile99Dof5 = 15.086;
+  using Vec5 = Eigen::Matrix<double, 5, 1>;
+  using Mat5 = Eigen::Matrix<double, 5, 5>;
+  const bool was_held = f.held;
+  f.held = false;
+  if (d2 > kChi2Quantile99Dof5) {
+    const Vec5 z = nu + (Vec5() << s_.bias_mag.template cast<double>(), double(s_.mag_ref_earth(1)),
+                         double(s_.mag_ref_earth(2)))
+                            .finished();
+    const Eigen::Map<const Vec5> z_held(f.held_z);
+    const Eigen::Map<const Mat5> r_held(f.held_r);
+    const Eigen::LLT<Mat5> lb(Rz + r_held);
+    if (!was_held || lb.info() != Eigen::Success ||
+        (z - z_held).dot(lb.solve(z - z_held)) > kChi2Quantile99Dof5) {
+      Eigen::Map<Vec5>(f.held_z) = z;
+      Eigen::Map<Mat5>(f.held_r) = Rz;
+      f.held = true;
+      return;
+    }
+    // the inverse-variance combination of the two blocks
+    const Mat5 w1 = Rz.inverse(), w2 = r_held.inverse();
+    const Mat5 rc = (w1 + w2).inverse();
+    nu += rc * (w2 * (z_held - z));
+    Rz = T(0.5) * (rc + rc.transpose());
+    if (ref_given) {
+      nu(3) = nu(4) = 0;
+    }
+    S = P.template block<5, 5>(9, 9) + Rz;
+    ls.compute(S);
+    if (ls.info() != Eigen::Success) return;
+    const double d2c = nu.dot(ls.solve(nu));
+    if (d2c > 5.0) {
+      const double g = std::sqrt(d2c / 5.0);
+      const int nw = ref_given ? 3 : 5;
+      P.middleRows(9, nw) *= g;
+      P.middleCols(9, nw) *= g;
+      S = P.template block<5, 5>(9, 9) + Rz;
+      ls.compute(S);
+      if (ls.info() != Eigen::Success) return;
+    }
+  }
+  const Eigen::Matrix<double, 14, 5> PH = P.template middleCols<5>(9);
+  const Eigen::Matrix<double, 14, 5> K = ls.solve(PH.transpose()).transpose();
+  const Eigen::Matrix<double, 14, 1> dx = K * nu;
+  P.noalias() -= K * PH.transpose();
+  s_.P = (T(0.5) * (P + P.transpose())).template cast<T>();
+  applyCorrection(dx.template cast<T>());
+  s_.mag_gate.mc_started = false;
+  *flags |= kFlagMagFit;
+}
+
 // The heading set from a field seen in the earth frame (tilt kept): rotating the earth frame by α,
 // the angle of the field's horizontal part from north, about the vertical brings the field to north,
 // q̃ ← Rz(α) ⊗ q̃; the heading's variance starts over at init_heading_sigma_deg, uncorrelated.
@@ -1196,6 +1353,7 @@ std::uint32_t Ekf21<T>::step(const Vec3T& gyr, const Vec3T* acc, const Vec3T* ma
   }
   correctAcc(in, R, dtc, &flags);
   correctMag(in, dtc, &flags);
+  if (in.mag_present && s_.init_done && p_.mag_fit_time > 0) fitMag(in, R, &flags);
   restUpdate(in, dtc, &flags);
   // Stage 8: divergence guard. A covariance that is no longer finite or has a negative variance,
   // or a non-finite state, cannot be repaired by further updates: start over from this sample.

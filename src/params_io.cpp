@@ -111,6 +111,8 @@ std::vector<ParamInfo> makeEkf21Table() {
       ORIENT_PARAM_D(P, mag_gate_sigmas, "1", 0.0, 1e3,
                      "the gate's field is low-passed until the norm tolerance is this many standard "
                      "deviations of its noise; 0 = raw samples"),
+      ORIENT_PARAM_D(P, mag_fit_time, "s", 0.0, 1e6,
+                     "blocks of the raw field fitted with a sphere (hard iron and field strength); 0 = off"),
       ORIENT_PARAM_D(P, heading_reset_deg, "deg", 0.0, 180.0,
                      "heading off the undisturbed field by more than this (for heading_reset_time) is "
                      "re-initialised from the field; 0 = never"),

@@ -174,7 +174,11 @@ struct Comparison {
   long mag_skipped = 0, decision_mismatches = 0, reinitialised = 0;
 };
 
-Comparison compare(const SimConfig& config, const Ekf21Params& params) {
+// The sphere fit of the raw field (mag_fit_time) is not reproduced here: it is a dense 5×5 update
+// every few seconds, checked on its own by Ekf21MagFit.*.
+Comparison compare(const SimConfig& config, const Ekf21Params& params_in) {
+  Ekf21Params params = params_in;
+  params.mag_fit_time = 0;
   const SimResult sim = simulate(config);
   const double dt = 1.0 / config.rate_hz;
   Ekf21<double> fast(params);

@@ -364,3 +364,76 @@ TEST(StressEkf21, SmallHardIron) {
     EXPECT_LT(f.incl_rmse_deg, 0.5);                // 0.29, 0.28
   }
 }
+
+// ---- the sphere fit of the raw field (mag_fit_time) ---------------------------------------------
+
+namespace {
+struct FitRun {
+  Figures fig;                  ///< after 60 s
+  Vec3d x_m = Vec3d::Zero();    ///< at the end, µT
+  Vec3d m_ref = Vec3d::Zero();  ///< m_n at the end, µT (ENU)
+  std::size_t fit_updates = 0;  ///< samples flagged kFlagMagFit
+};
+
+FitRun runFit(const SimConfig& c, const Ekf21Params& p) {
+  const SimResult sim = orient::simulate(c);
+  FitRun r;
+  r.fig = run(sim, p, true, {{60, 1e300}});
+  Ekf21d f(p);
+  const double dt = 1.0 / c.rate_hz;
+  for (std::size_t i = 0; i < sim.imu.size(); ++i) {
+    const auto& s = sim.imu[i];
+    const std::uint32_t fl = f.update(s.gyr_body, s.acc_body, s.mag_body, i == 0 ? 0.0 : dt);
+    r.fit_updates += (fl & orient::kFlagMagFit) ? 1 : 0;
+  }
+  r.x_m = f.magBias();
+  r.m_ref = f.getState().mag_ref_earth;
+  return r;
+}
+}  // namespace
+
+// A hard iron of 15 and 30 µT (a third and two thirds of the field) with the defaults: the gate takes
+// the offset field for a disturbance, so only the sphere fit can learn it. Measured (mag_fit_time
+// 0 → default): 15 µT 34.1 → 1.13°, 30 µT 89.1 → 0.77° after 60 s; |x_m − b| 1.4 and 1.1 µT.
+TEST(StressEkf21, SphereFitLearnsAHardIronTheGateRejects) {
+  for (const double b : {15.0, 30.0}) {
+    const SimConfig c = hardIron(b);
+    const FitRun on = runFit(c, Ekf21Params());
+    Ekf21Params off_p;
+    off_p.mag_fit_time = 0;
+    const FitRun off = runFit(c, off_p);
+    print("hard iron " + std::to_string(int(b)) + " uT, sphere fit", on.fig);
+    print("hard iron " + std::to_string(int(b)) + " uT, no fit", off.fig);
+    std::printf("  |x_m - b| %.2f uT (no fit %.2f), fit updates %zu\n", (on.x_m - c.mag_bias).norm(),
+                (off.x_m - c.mag_bias).norm(), on.fit_updates);
+    EXPECT_LT(on.fig.total_rmse_deg, 2.0) << b;
+    EXPECT_LT((on.x_m - c.mag_bias).norm(), 3.0) << b;
+    EXPECT_GT(off.fig.total_rmse_deg, 10.0) << b;  // the failure it mends
+    EXPECT_EQ(off.fit_updates, 0u);
+  }
+}
+
+// A still sensor: every block fits a sphere of the noise's size around one sample, which is no
+// earth field, so nothing is updated and x_m stays where it was.
+TEST(StressEkf21, SphereFitAtRestMeasuresNothing) {
+  SimConfig c = scenario("still", 100);
+  c.duration = 60;
+  const FitRun r = runFit(c, Ekf21Params());
+  EXPECT_EQ(r.fit_updates, 0u);
+  EXPECT_LT((r.x_m - c.mag_bias).norm(), 0.5);
+}
+
+// A field reference given in the parameters is not re-measured by the fit; the hard iron still is.
+TEST(StressEkf21, SphereFitKeepsAGivenReference) {
+  const SimConfig c = hardIron(15.0);
+  Ekf21Params p;
+  const double norm = c.field_norm;
+  p.field_norm = norm;
+  p.dip_deg = c.dip_deg;
+  const FitRun r = runFit(c, p);
+  std::printf("given reference: total %.2f deg, |x_m - b| %.2f uT, |m_n| %.3f of %.3f uT\n",
+              r.fig.total_rmse_deg, (r.x_m - c.mag_bias).norm(), r.m_ref.norm(), norm);
+  EXPECT_GT(r.fit_updates, 0u);
+  EXPECT_NEAR(r.m_ref.norm(), norm, 0.2);
+  EXPECT_LT((r.x_m - c.mag_bias).norm(), 3.0);
+}

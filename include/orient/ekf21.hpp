@@ -46,6 +46,7 @@ enum Flag : std::uint32_t {
   kFlagAccInflated = 1u << 11,    ///< accelerometer innovation covariance inflated (second step)
   kFlagUpdateSkipped = 1u << 12,  ///< an update skipped: its innovation covariance not positive definite
   kFlagRestUpdate = 1u << 13,     ///< zero-rate update applied: the mean rate of a confirmed still block
+  kFlagMagFit = 1u << 14,         ///< sphere fit of the raw field applied to x_m and m_n (Ekf21MagFit)
 };
 
 /// The filter model Ekf21Params selects where a filter is created from them (evaluate.hpp, the CLI,
@@ -114,6 +115,10 @@ struct ORIENT_API Ekf21Params {
   /// its noise (one sample's noise measured in the still window): a raw sample where the noise is
   /// small enough, the mean of a few where a high sampling rate makes each sample noisier. 0 = raw.
   double mag_gate_sigmas = 3.0;
+  /// s: the raw field is fitted with a sphere over blocks of this length (the hard iron x_m is its
+  /// centre, |m_n| its radius; Ekf21MagFit), and each block's fit updates x_m and m_n with the fit's
+  /// own covariance. It learns a hard iron the gate would take for a disturbance. 0 = off.
+  double mag_fit_time = 5.0;
   double heading_reset_deg = 15.0;  ///< deg: heading off the (undisturbed) field by more than this ...
   double heading_reset_time = 2.0;  ///< s: ... for this long is re-initialised from the field (0° = off)
   double tilt_reset_deg = 30.0;     ///< deg: tilt off the low-passed specific force by more than this ...
@@ -159,6 +164,28 @@ struct ORIENT_API Ekf21MagGate {
   T heading_off_time = T(0);     ///< s the heading has been far off the field's (re-acquisition)
   Vec3<T> mc = Vec3<T>::Zero();  ///< µT, m - x_m as the gate tests it (low-passed to its noise)
   bool mc_started = false;
+};
+
+/// Sums of one block of raw magnetometer samples for a sphere fit, |m − c|² = r² (Ekf21::fitMag):
+/// a body-fixed offset c (hard iron) is the same at every orientation, an earth-fixed disturbance is
+/// not. Kept in double whatever T, about the block's first sample (the sums of fourth powers lose
+/// their precision in float).
+template <typename T>
+struct ORIENT_API Ekf21MagFit {
+  Vec3<double> origin = Vec3<double>::Zero();  ///< µT, the block's first raw sample; u = m − origin
+  Vec3<double> s_u = Vec3<double>::Zero();     ///< Σ u
+  Mat3<double> s_uu = Mat3<double>::Zero();    ///< Σ u uᵀ
+  Vec3<double> s_yu = Vec3<double>::Zero();    ///< Σ |u|² u
+  double s_y = 0, s_yy = 0;                    ///< Σ |u|², Σ |u|⁴
+  Vec3<double> s_up = Vec3<double>::Zero();    ///< Σ up (the earth's vertical in the body frame)
+  double s_up_m = 0;                           ///< Σ up · m (the field's vertical component)
+  double n = 0;                                ///< samples in the block
+  T time = T(0);                               ///< s in the block
+  /// A block's fit that contradicted the state (x_m, m_N, m_U) and its 5×5 covariance (row-major),
+  /// held until the next block confirms it (then the state's prior is widened) or not.
+  double held_z[5] = {0, 0, 0, 0, 0};
+  double held_r[25] = {};
+  bool held = false;
 };
 
 /// Blocks per rest_time in the rest detector's delayed zero-rate update (Ekf21::restUpdate).
@@ -240,6 +267,7 @@ struct ORIENT_API Ekf21State {
   Ekf21InitWindow<T> init;
   // --- detectors ---
   Ekf21MagGate<T> mag_gate;
+  Ekf21MagFit<T> mag_fit;
   Ekf21RestDetector<T> rest;
   Ekf21NoiseMonitor<T> noise;
   Vec3<T> lp_acc_earth = Vec3<T>::Zero();  ///< low-passed specific force, ENU (acc_lowpass_tau); 0 = unset
@@ -392,6 +420,9 @@ class ORIENT_API Ekf21 {
   /// Physical limits that are no tuning: a field above 10 mT is no geomagnetic reading (the earth's
   /// is 25–65 µT; consumer magnetometers saturate below 5 mT).
   static constexpr double kMaxFieldNorm = 1e4;  ///< µT
+  /// The radii a sphere fit of the raw field may have to be taken for the earth's field (µT): the
+  /// earth's is 22–67 µT, with a margin for buildings and local anomalies.
+  static constexpr double kMinFitField = 10.0, kMaxFitField = 150.0;
   /// A single sample used as the gravity direction for the provisional first estimate must lie
   /// within these multiples of g.
   static constexpr double kInitAccMinG = 0.5, kInitAccMaxG = 5.0;
@@ -463,6 +494,8 @@ class ORIENT_API Ekf21 {
   void lowpassStillTests(const SampleIn& in, T k);
   void correctAcc(const SampleIn& in, const Mat3<T>& R, const DtCoeffs& dtc, std::uint32_t* flags);
   void correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
+  /// Adds the sample to the sphere fit's block; at the block's end, fits and updates x_m, m_n.
+  void fitMag(const SampleIn& in, const Mat3<T>& R, std::uint32_t* flags);
   void restUpdate(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t* flags);
   bool restMeanHolds(const SampleIn& in, const DtCoeffs& dtc, T k2);
   void restStretchEnds();
