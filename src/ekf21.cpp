@@ -1142,6 +1142,7 @@ void Ekf21<T>::fitMag(const SampleIn& in, const Mat3<T>& R, std::uint32_t* flags
       S = P.template block<5, 5>(9, 9) + Rz;
       ls.compute(S);
       if (ls.info() != Eigen::Success) return;
+      f.widened += 1;
     }
   }
   const Eigen::Matrix<double, 14, 5> PH = P.template middleCols<5>(9);

@@ -467,7 +467,10 @@ Ekf21SmootherRecord Ekf21SmootherForward<T>::record(std::uint32_t flags) {
     link = S::kLinkSame;
   } else if ((flags & kFlagReinitialised) != 0 || !(s.last_dt <= T(p.max_dt)) ||
              (!prev_init_done && s.init_done && s.init.win_time >= T(p.init_window)) ||
-             (prev_mag_bad_time > T(0) && s.mag_gate.bad_time == T(0) && s.mag_gate.ok_time == T(1e9))) {
+             (prev_mag_bad_time > T(0) && s.mag_gate.bad_time == T(0) && s.mag_gate.ok_time == T(1e9)) ||
+             s.mag_fit.widened != prev_fit_widened) {
+    // (a widened prior of the sphere fit is a new hard iron: a magnet fixed to the sensor, not one
+    // it had before)
     link = S::kLinkBreak;
   }
   r.link = link;
@@ -475,6 +478,7 @@ Ekf21SmootherRecord Ekf21SmootherForward<T>::record(std::uint32_t flags) {
   prev_initialised = s.initialised;
   prev_init_done = s.init_done;
   prev_mag_bad_time = s.mag_gate.bad_time;
+  prev_fit_widened = s.mag_fit.widened;
   return r;
 }
 
@@ -488,6 +492,7 @@ template <typename T>
 void Ekf21SmootherForward<T>::reset() {
   filter.reset();
   prev_mag_bad_time = T(0);
+  prev_fit_widened = 0;
   prev_init_done = false;
   prev_initialised = false;
   started = false;

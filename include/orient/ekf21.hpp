@@ -186,6 +186,7 @@ struct ORIENT_API Ekf21MagFit {
   double held_z[5] = {0, 0, 0, 0, 0};
   double held_r[25] = {};
   bool held = false;
+  std::uint32_t widened = 0;  ///< times the prior was widened (a new hard iron: the smoother's break)
 };
 
 /// Blocks per rest_time in the rest detector's delayed zero-rate update (Ekf21::restUpdate).

@@ -87,7 +87,8 @@ using Ekf21SmoothedSink =
 template <typename T>
 struct ORIENT_API Ekf21SmootherForward {
   Ekf21<T> filter;
-  T prev_mag_bad_time = T(0);  ///< the previous sample's magnetometer gate timer
+  T prev_mag_bad_time = T(0);          ///< the previous sample's magnetometer gate timer
+  std::uint32_t prev_fit_widened = 0;  ///< the previous sample's count of widened sphere-fit priors
   bool prev_init_done = false;
   bool prev_initialised = false;
   bool started = false;  ///< a sample has been recorded

@@ -42,6 +42,7 @@ from ._orient import (  # noqa: F401  (re-exported API)
     FLAG_ACC_INFLATED,
     FLAG_UPDATE_SKIPPED,
     FLAG_REST_UPDATE,
+    FLAG_MAG_FIT,
     exp_quat,
     log_quat,
     exp_rot,
@@ -88,6 +89,7 @@ FLAGS = {
     "acc_inflated": FLAG_ACC_INFLATED,
     "update_skipped": FLAG_UPDATE_SKIPPED,
     "rest_update": FLAG_REST_UPDATE,
+    "mag_fit": FLAG_MAG_FIT,
 }
 
 

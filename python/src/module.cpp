@@ -1420,6 +1420,7 @@ Orientation outputs are sensor-to-earth, [w x y z], in params['frame'] (ENU by d
   m.attr("FLAG_ACC_INFLATED") = py::int_(static_cast<std::uint32_t>(orient::kFlagAccInflated));
   m.attr("FLAG_UPDATE_SKIPPED") = py::int_(static_cast<std::uint32_t>(orient::kFlagUpdateSkipped));
   m.attr("FLAG_REST_UPDATE") = py::int_(static_cast<std::uint32_t>(orient::kFlagRestUpdate));
+  m.attr("FLAG_MAG_FIT") = py::int_(static_cast<std::uint32_t>(orient::kFlagMagFit));
 
   bindRotation(m);
 
