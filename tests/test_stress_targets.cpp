@@ -25,9 +25,9 @@ TEST(StressTargets, GyroscopeScaleErrorsAndMisalignment) {
   }
 }
 
-// The same figure at every sampling rate: brisk total within 1° at 50–1000 Hz (measured 0.63, 0.71,
-// 1.91, 1.96°), vibration total within 1.5° (0.79° at 100 Hz, 0.76° at 1000 Hz), spin with an
-// ideal gyroscope within 2° (1.00–1.11°).
+// The same figure at every sampling rate: brisk total within 1° at 50–1000 Hz (measured 0.70, 0.76,
+// 1.06, 1.59°), vibration total within 1.5° (0.76° at 100 and 1000 Hz), spin with an ideal
+// gyroscope within 2° (1.00–1.14°).
 TEST(StressTargets, SameAccuracyAtEveryRate) {
   for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
     const Figures b = run(orient::simulate(scenario("brisk", rate)), Ekf21Params(), true, {{10, 1e300}});
@@ -50,7 +50,8 @@ TEST(StressTargets, SameAccuracyAtEveryRate) {
 }
 
 // Hard iron of 2, 8, 15 and 30 µT (with the scenario's few-per-cent soft iron): total within 2°
-// after 60 s. Measured: 0.83, 8.02, 34.2, 89.0°.
+// after 60 s. Measured: 0.84, 2.52, 1.13, 0.78° (without the sphere fit, mag_fit_time 0: 0.83,
+// 8.02, 34.2, 89.0°).
 TEST(StressTargets, HardIronOfAnySize) {
   for (double b : {2.0, 8.0, 15.0, 30.0}) {
     const Figures f = run(orient::simulate(hardIron(b)), Ekf21Params(), true, {{60, 1e300}});
@@ -60,8 +61,8 @@ TEST(StressTargets, HardIronOfAnySize) {
 }
 
 // An undisturbed field is not flagged disturbed: at most 5 % of the samples with kFlagMagDisturbed or
-// kFlagMagInflated on brisk at every rate (measured 0.5, 2.6, 37.4, 82.2 %), the soft-iron recording
-// without hard iron (25 %) and the spin recording with an ideal gyroscope (0–1.3 % at 50–200 Hz, 44.7 %
+// kFlagMagInflated on brisk at every rate (measured 1.7, 3.5, 16.2, 82.4 %), the soft-iron recording
+// without hard iron (25 %) and the spin recording with an ideal gyroscope (0–1.3 % at 50–200 Hz, 44.4 %
 // at 1000 Hz).
 TEST(StressTargets, UndisturbedFieldIsNotFlagged) {
   for (double rate : {50.0, 100.0, 200.0, 1000.0}) {
