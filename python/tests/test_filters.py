@@ -284,3 +284,17 @@ def test_threads_give_the_same_results(sim):
         th.join()
     for q in out:
         assert np.array_equal(q, ref)
+
+
+def test_sphere_fit_learns_the_hard_iron():
+    # 15 µT of hard iron, which the magnetometer gate alone takes for a disturbance: the sphere fit
+    # of the raw field (mag_fit_time) learns it and flags the samples where it updates x_m.
+    s = orient.simulate("hardiron", duration=90.0, seed=1)
+    b_true = s["truth"]["bias_mag"][-1]
+    on = orient.Ekf21(rate=s["rate"]).update_batch(s["gyr"], s["acc"], s["mag"])
+    off = orient.Ekf21(rate=s["rate"], mag_fit_time=0.0).update_batch(s["gyr"], s["acc"], s["mag"])
+    assert np.count_nonzero(on["flags"] & orient.FLAG_MAG_FIT) > 5
+    assert np.count_nonzero(off["flags"] & orient.FLAG_MAG_FIT) == 0
+    assert np.linalg.norm(on["bias_mag"][-1] - b_true) < 2.0  # measured 0.7 µT
+    assert np.linalg.norm(off["bias_mag"][-1] - b_true) > 10.0
+    assert "mag_fit" in orient.flag_names(orient.FLAG_MAG_FIT)
