@@ -1009,6 +1009,41 @@ void Ekf21<T>::correctMag(const SampleIn& in, const DtCoeffs& dtc, std::uint32_t
 // s² the block's residual variance, carried to z by its Jacobian, plus δ² on each component. A block
 // without rotation has a small C in some direction and measures nothing in it; a block at rest fits
 // a sphere of the noise's size, which is no earth field (kMinFitField).
+namespace {
+// The blocks one by one may each stay within χ² of the state while together they contradict it: a
+// hard iron a few σ of mag_bias_sigma0 away, seen by blocks each uncertain by more than that, is
+// approached by a fraction of each block while the prior shrinks. So the blocks applied since the
+// prior was last widened are also combined (inverse-variance) and tested against the prior as it
+// was when they started. Returns d² of that test (0 until two blocks are in); the caller widens the
+// prior beyond χ²₅'s 99 % quantile. `state` is (x_m, m_N, m_U), `z = nu + state` the block's fit.
+template <typename T>
+double fitEvidence(Ekf21MagFit<T>* f, const Eigen::Matrix<double, 5, 1>& state,
+                   const Eigen::Matrix<double, 5, 1>& nu, const Eigen::Matrix<double, 5, 5>& Rz,
+                   const Eigen::Matrix<double, 5, 5>& p_block) {
+  using Vec5 = Eigen::Matrix<double, 5, 1>;
+  using Mat5 = Eigen::Matrix<double, 5, 5>;
+  Eigen::Map<Mat5> info(f->ev_info), prior_p(f->ev_prior_p);
+  Eigen::Map<Vec5> sum(f->ev_sum), prior_z(f->ev_prior_z);
+  if (f->ev_blocks == 0 || f->widened != f->ev_widened) {
+    info.setZero();
+    sum.setZero();
+    prior_z = state;
+    prior_p = p_block;
+    f->ev_blocks = 0;
+    f->ev_widened = f->widened;
+  }
+  const Mat5 w = Rz.inverse();
+  info += w;
+  sum += w * (nu + state);
+  f->ev_blocks += 1;
+  if (f->ev_blocks < 2) return 0.0;
+  const Mat5 r_all = info.inverse();
+  const Vec5 e = r_all * sum - prior_z;
+  const Eigen::LLT<Mat5> la(prior_p + r_all);
+  return la.info() == Eigen::Success ? e.dot(la.solve(e)) : 0.0;
+}
+}  // namespace
+
 template <typename T>
 void Ekf21<T>::fitMag(const SampleIn& in, const Mat3<T>& R, std::uint32_t* flags) {
   Ekf21MagFit<T>& f = s_.mag_fit;
@@ -1103,15 +1138,26 @@ void Ekf21<T>::fitMag(const SampleIn& in, const Mat3<T>& R, std::uint32_t* flags
   // next block decides: if it contradicts the state too and agrees with the held one, the two are
   // combined and the state's prior (x_m, m_n and their correlations) is widened until their
   // distance is the expected one (d² = 5); otherwise the held block is dropped.
-  constexpr double kChi2Quantile99Dof5 = 15.086;
   using Vec5 = Eigen::Matrix<double, 5, 1>;
   using Mat5 = Eigen::Matrix<double, 5, 5>;
+  const Vec5 state = (Vec5() << s_.bias_mag.template cast<double>(), double(s_.mag_ref_earth(1)),
+                      double(s_.mag_ref_earth(2)))
+                         .finished();
+  // The prior's rows and columns scaled until the distance d2_to becomes its expectation, 5.
+  const auto widen = [&](double d2_to) {
+    const double g = std::sqrt(d2_to / 5.0);
+    const int nw = ref_given ? 3 : 5;
+    P.middleRows(9, nw) *= g;
+    P.middleCols(9, nw) *= g;
+    S = P.template block<5, 5>(9, 9) + Rz;
+    ls.compute(S);
+    f.widened += 1;
+    return ls.info() == Eigen::Success;
+  };
   const bool was_held = f.held;
   f.held = false;
   if (d2 > kChi2Quantile99Dof5) {
-    const Vec5 z = nu + (Vec5() << s_.bias_mag.template cast<double>(), double(s_.mag_ref_earth(1)),
-                         double(s_.mag_ref_earth(2)))
-                            .finished();
+    const Vec5 z = nu + state;
     const Eigen::Map<const Vec5> z_held(f.held_z);
     const Eigen::Map<const Mat5> r_held(f.held_r);
     const Eigen::LLT<Mat5> lb(Rz + r_held);
@@ -1126,7 +1172,7 @@ void Ekf21<T>::fitMag(const SampleIn& in, const Mat3<T>& R, std::uint32_t* flags
     const Mat5 w1 = Rz.inverse(), w2 = r_held.inverse();
     const Mat5 rc = (w1 + w2).inverse();
     nu += rc * (w2 * (z_held - z));
-    Rz = T(0.5) * (rc + rc.transpose());
+    Rz = 0.5 * (rc + rc.transpose());
     if (ref_given) {
       nu(3) = nu(4) = 0;
     }
@@ -1134,22 +1180,18 @@ void Ekf21<T>::fitMag(const SampleIn& in, const Mat3<T>& R, std::uint32_t* flags
     ls.compute(S);
     if (ls.info() != Eigen::Success) return;
     const double d2c = nu.dot(ls.solve(nu));
-    if (d2c > 5.0) {
-      const double g = std::sqrt(d2c / 5.0);
-      const int nw = ref_given ? 3 : 5;
-      P.middleRows(9, nw) *= g;
-      P.middleCols(9, nw) *= g;
-      S = P.template block<5, 5>(9, 9) + Rz;
-      ls.compute(S);
-      if (ls.info() != Eigen::Success) return;
-      f.widened += 1;
-    }
+    if (d2c > 5.0 && !widen(d2c)) return;
+  }
+  const double d2_all = fitEvidence(&f, state, nu, Rz, Mat5(P.template block<5, 5>(9, 9)));
+  if (d2_all > kChi2Quantile99Dof5) {
+    f.ev_blocks = 0;
+    if (!widen(d2_all)) return;
   }
   const Eigen::Matrix<double, 14, 5> PH = P.template middleCols<5>(9);
   const Eigen::Matrix<double, 14, 5> K = ls.solve(PH.transpose()).transpose();
   const Eigen::Matrix<double, 14, 1> dx = K * nu;
   P.noalias() -= K * PH.transpose();
-  s_.P = (T(0.5) * (P + P.transpose())).template cast<T>();
+  s_.P = (0.5 * (P + P.transpose())).template cast<T>();
   applyCorrection(dx.template cast<T>());
   s_.mag_gate.mc_started = false;
   *flags |= kFlagMagFit;

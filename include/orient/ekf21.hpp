@@ -187,6 +187,12 @@ struct ORIENT_API Ekf21MagFit {
   double held_r[25] = {};
   bool held = false;
   std::uint32_t widened = 0;  ///< times the prior was widened (a new hard iron: the smoother's break)
+  /// The evidence of the blocks applied since the prior was last widened, against that prior:
+  /// Σ R⁻¹ and Σ R⁻¹ z of the blocks (5×5 row-major, 5), and the state (x_m, m_N, m_U) and its 5×5
+  /// covariance when the sums started.
+  double ev_info[25] = {}, ev_sum[5] = {}, ev_prior_z[5] = {}, ev_prior_p[25] = {};
+  int ev_blocks = 0;             ///< blocks in the sums (0: start anew at the next block)
+  std::uint32_t ev_widened = 0;  ///< `widened` when the sums started
 };
 
 /// Blocks per rest_time in the rest detector's delayed zero-rate update (Ekf21::restUpdate).
@@ -432,6 +438,7 @@ class ORIENT_API Ekf21 {
       0.999;                                     ///< a reading at this fraction of gyr_range is saturated
   static constexpr double kMagLowpassTau = 1.0;  ///< s, low-pass of the field for re-acceptance
   static constexpr double kChi2Quantile99Dof3 = 11.345;  ///< χ²₃ 99 % quantile
+  static constexpr double kChi2Quantile99Dof5 = 15.086;  ///< χ²₅ 99 % quantile
 
   /// A sample as admitted by the first stage of step().
   struct SampleIn {
