@@ -394,7 +394,7 @@ FitRun runFit(const SimConfig& c, const Ekf21Params& p) {
 
 // A hard iron of 15 and 30 µT (a third and two thirds of the field) with the defaults: the gate takes
 // the offset field for a disturbance, so only the sphere fit can learn it. Measured (mag_fit_time
-// 0 → default): 15 µT 34.1 → 1.13°, 30 µT 89.1 → 0.77° after 60 s; |x_m − b| 1.4 and 1.1 µT.
+// 0 → default): 15 µT 34.1 → 1.04°, 30 µT 89.1 → 0.78° after 60 s; |x_m − b| 0.58 and 0.39 µT.
 TEST(StressEkf21, SphereFitLearnsAHardIronTheGateRejects) {
   for (const double b : {15.0, 30.0}) {
     const SimConfig c = hardIron(b);
@@ -423,7 +423,8 @@ TEST(StressEkf21, SphereFitAtRestMeasuresNothing) {
   EXPECT_LT((r.x_m - c.mag_bias).norm(), 0.5);
 }
 
-// A field reference given in the parameters is not re-measured by the fit; the hard iron still is.
+// A field reference given in the parameters is not re-measured by the fit; the hard iron still is
+// (measured: 6.2° total, |x_m − b| 1.2 µT; with the reference left to the filter, 1.04°).
 TEST(StressEkf21, SphereFitKeepsAGivenReference) {
   const SimConfig c = hardIron(15.0);
   Ekf21Params p;
@@ -436,4 +437,15 @@ TEST(StressEkf21, SphereFitKeepsAGivenReference) {
   EXPECT_GT(r.fit_updates, 0u);
   EXPECT_NEAR(r.m_ref.norm(), norm, 0.2);
   EXPECT_LT((r.x_m - c.mag_bias).norm(), 3.0);
+}
+
+// Hard iron of 2, 8, 15 and 30 µT (with the scenario's few-per-cent soft iron): total within 2°
+// after 60 s. Measured: 0.84, 0.82, 1.04, 0.78° (without the sphere fit, mag_fit_time 0: 0.83,
+// 8.02, 34.2, 89.0°).
+TEST(StressEkf21, HardIronOfAnySize) {
+  for (double b : {2.0, 8.0, 15.0, 30.0}) {
+    const Figures f = run(orient::simulate(hardIron(b)), Ekf21Params(), true, {{60, 1e300}});
+    print("hard iron " + std::to_string(int(b)) + " uT + soft iron", f);
+    EXPECT_LT(f.total_rmse_deg, 2.0) << b << " uT";
+  }
 }

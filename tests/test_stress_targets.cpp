@@ -49,17 +49,6 @@ TEST(StressTargets, SameAccuracyAtEveryRate) {
   }
 }
 
-// Hard iron of 2, 8, 15 and 30 µT (with the scenario's few-per-cent soft iron): total within 2°
-// after 60 s. Measured: 0.84, 2.52, 1.13, 0.78° (without the sphere fit, mag_fit_time 0: 0.83,
-// 8.02, 34.2, 89.0°).
-TEST(StressTargets, HardIronOfAnySize) {
-  for (double b : {2.0, 8.0, 15.0, 30.0}) {
-    const Figures f = run(orient::simulate(hardIron(b)), Ekf21Params(), true, {{60, 1e300}});
-    print("hard iron " + std::to_string(int(b)) + " uT + soft iron", f);
-    EXPECT_LT(f.total_rmse_deg, 2.0) << b << " uT";
-  }
-}
-
 // An undisturbed field is not flagged disturbed: at most 5 % of the samples with kFlagMagDisturbed or
 // kFlagMagInflated on brisk at every rate (measured 1.7, 3.5, 16.2, 82.4 %), the soft-iron recording
 // without hard iron (25 %) and the spin recording with an ideal gyroscope (0–1.3 % at 50–200 Hz, 44.4 %
